@@ -1,0 +1,69 @@
+"""lfsim: simulation and evaluation of head-tracked compressive light field displays.
+
+Data flow (README "Architecture"): scene --render--> target views --factorize--> layer masks
+--stack simulator--> perceived views --metrics--> PSNR / figures; the same mask file drives the
+hardware (``lfsim.driver``).
+
+The public API is listed in ``__all__`` and loaded lazily, so ``import lfsim`` is cheap and
+never imports Mitsuba. Importing lfsim first selects a working libLLVM for Dr.Jit
+(:mod:`lfsim._llvm`).
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from ._llvm import ensure_llvm as _ensure_llvm
+
+__version__ = "0.1.0"
+
+_ensure_llvm()
+
+#: public name -> module that defines it
+_API = {
+    # geometry
+    "Display": "geometry",
+    "eyes_from_head": "geometry",
+    "cone_points": "geometry",
+    "free_cone_width": "geometry",
+    "conventional_eyes": "geometry",
+    "perceived_fov_deg": "geometry",
+    # masks and β convention
+    "Masks": "masks",
+    "beta_from_paper": "masks",
+    "beta_to_paper": "masks",
+    # constrained rays
+    "Weights": "weights",
+    "tracked_weights": "weights",
+    "conventional_weights": "weights",
+    # factorization core
+    "factorize": "factorize",
+    "FactorizeResult": "factorize",
+    "METHODS": "factorize",
+    "reconstruct": "factorize",
+    # metrics
+    "psnr": "metrics",
+    # files
+    "save_masks": "io",
+    "load_masks": "io",
+    "save_views": "io",
+    "load_views": "io",
+    "export_masks_png": "io",
+    # rendering
+    "render_views": "render",
+}
+
+__all__ = sorted(_API) + ["__version__"]
+
+
+def __getattr__(name: str):
+    mod = _API.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'lfsim' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{mod}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return __all__

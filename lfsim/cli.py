@@ -1,0 +1,55 @@
+"""``lfsim`` command line: a thin argparse layer over the library.
+
+Each subcommand lives in :mod:`lfsim.commands.<name>` with ``add_parser(subparsers)`` and
+``run(args) -> int``; heavy imports happen inside ``run`` so ``lfsim --help`` stays fast.
+The Mitsuba variant and the Dr.Jit backend are chosen here (``--backend``), never at import.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+__all__ = ["main", "COMMANDS"]
+
+#: Subcommands in the order ``lfsim --help`` lists them.
+COMMANDS = ["render", "factorize", "evaluate", "simulate", "panel", "drive", "figures", "demo", "cache"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    parser = argparse.ArgumentParser(prog="lfsim", description="Head-tracked compressive light field display toolkit.")
+    parser.add_argument("--version", action="version", version=f"lfsim {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            mod = importlib.import_module(f"lfsim.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"lfsim.commands.{name}":
+                continue
+            raise
+        p = mod.add_parser(sub)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_run", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args._run(args) or 0)
+    except (ValueError, FileNotFoundError, OSError) as exc:
+        print(f"lfsim {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"lfsim {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""One module per ``lfsim`` subcommand (see :mod:`lfsim.cli`)."""
