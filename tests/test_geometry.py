@@ -1,0 +1,122 @@
+import math
+
+import numpy as np
+import pytest
+
+from lfsim import geometry as g
+from lfsim.geometry import Display
+
+
+def test_prototype_numbers():
+    d = Display.prototype()
+    assert (d.width, d.height) == (1920, 1080)
+    assert d.pitch_m == pytest.approx(0.0311e-2)
+    assert d.spacing_m == pytest.approx(3.3e-2)
+    w, h = d.size_m
+    assert w == pytest.approx(0.597, abs=1e-3) and h == pytest.approx(0.336, abs=1e-3)
+    # paper §3.3: free view cone of 0.7 cm at 75 cm
+    assert d.free_cone_width(0.75) == pytest.approx(0.00707, abs=1e-4)
+
+
+def test_crop_keeps_pitch_and_places_window():
+    d = Display.prototype()
+    c = d.crop(480, 270)
+    assert c.pitch_m == d.pitch_m and c.spacing_m == d.spacing_m
+    assert c.center_m == pytest.approx((0.0, 0.0))
+    assert c.window_offset == (720, 405)
+    # a corner crop: pixel centres coincide with the parent's
+    k = d.crop(100, 50, offset=(0, 0))
+    np.testing.assert_allclose(k.pixel_centers(), d.pixel_centers()[:50, :100], atol=1e-12)
+    # nested crops compose
+    kk = k.crop(10, 10, offset=(5, 7))
+    np.testing.assert_allclose(kk.pixel_centers(), d.pixel_centers()[7:17, 5:15], atol=1e-12)
+    assert kk.window_offset == (5, 7)
+
+
+@pytest.mark.parametrize("args", [(2000, 10, None), (10, 10, (1915, 0)), (10, 10, (-1, 0))])
+def test_crop_outside_panel_is_an_error(args):
+    with pytest.raises(ValueError, match="outside|does not fit"):
+        Display.prototype().crop(*args)
+
+
+def test_pixel_coordinates_round_trip():
+    d = Display.prototype().crop(64, 48, offset=(10, 20))
+    p = d.pixel_centers()
+    u, v = d.to_pixel(p[..., 0], p[..., 1])
+    np.testing.assert_allclose(u, np.broadcast_to(np.arange(64)[None, :] + 0.5, u.shape), atol=1e-9)
+    np.testing.assert_allclose(v, np.broadcast_to(np.arange(48)[:, None] + 0.5, v.shape), atol=1e-9)
+    x, y = d.to_metres(u, v)
+    np.testing.assert_allclose(x, p[..., 0], atol=1e-15)
+    # row 0 is at the top: y decreases with the row index
+    assert p[0, 0, 1] > p[-1, 0, 1]
+
+
+def test_layer_affine_matches_ray_geometry():
+    d = Display.prototype().crop(64, 48)
+    eyes = np.array([[0.03, -0.02, 0.6], [-0.1, 0.05, 0.9]])
+    aff = d.layer_affine(eyes)
+    p = d.pixel_centers()
+    for i, e in enumerate(eyes):
+        for layer, z in (("front", d.front_z), ("rear", d.rear_z)):
+            hit = p - (p - e) * z / e[2]                       # ray e → p meets plane z
+            u, v = d.to_pixel(hit[..., 0], hit[..., 1])
+            u0, v0 = d.to_pixel(p[..., 0], p[..., 1])
+            np.testing.assert_allclose(u, aff[f"{layer}_a"][i] * u0 + aff[f"{layer}_bu"][i], atol=1e-9)
+            np.testing.assert_allclose(v, aff[f"{layer}_a"][i] * v0 + aff[f"{layer}_bv"][i], atol=1e-9)
+
+
+def test_inter_layer_shift_for_two_eyes():
+    # DESIGN.md §2: relative shift between layers for eyes 6.5 cm apart is d·Δe/e_z = 9.2 px
+    d = Display.prototype()
+    aff = d.layer_affine(g.eyes_from_head([0, 0, 0.75]))
+    shift = (aff["rear_bu"] - aff["front_bu"])  # at u = 0 the a-terms cancel between eyes
+    rel = (shift[1] - shift[0]) + 0.0
+    assert abs(rel) == pytest.approx(0.033 * 0.065 / 0.75 / 0.0311e-2, rel=1e-6)
+    assert abs(rel) == pytest.approx(9.2, abs=0.05)
+
+
+def test_eyes_and_cones():
+    e = g.eyes_from_head([0.1, 0.0, 0.75], ipd_m=0.064)
+    np.testing.assert_allclose(e, [[0.068, 0, 0.75], [0.132, 0, 0.75]])
+    c = g.cone_points(e[0], 0.005, n=7)
+    assert c.shape == (7, 3)
+    np.testing.assert_allclose(np.linalg.norm(c[1:] - c[0], axis=1), 0.005)
+    with pytest.raises(ValueError):
+        g.eyes_from_head([0, 0, 0.75], ipd_m=-1)
+
+
+@pytest.mark.parametrize("bad, msg", [([[0, 0, 0.0]], "behind"), ([[0, 0, -0.2]], "behind"),
+                                      ([[0, 0]], "shape"), ([[np.nan, 0, 1]], "non-finite")])
+def test_bad_eyes(bad, msg):
+    with pytest.raises(ValueError, match=msg):
+        g.check_eyes(bad)
+
+
+def test_conventional_grid():
+    e = g.conventional_eyes((30, 30), (40, 40), 0.75)
+    assert e.shape == (1600, 3)
+    np.testing.assert_allclose(np.linalg.norm(e, axis=1), 0.75)
+    ang = np.degrees(np.arctan2(e[:, 0], e[:, 2]))
+    assert ang.min() == pytest.approx(-15) and ang.max() == pytest.approx(15)
+    assert e[0, 1] > e[-1, 1]   # top row first
+    one = g.conventional_eyes(5, 8)
+    assert one.shape == (8, 3) and np.all(one[:, 1] == 0)
+
+
+def test_perceived_fov_measure():
+    d = Display.prototype()
+    # one centred eye at 75 cm: the display subtends 2·atan(29.85/75) horizontally
+    h, v = g.perceived_fov_deg([[0, 0, 0.75]], d)
+    assert h == pytest.approx(2 * math.degrees(math.atan(0.2986 / 0.75)), abs=0.05)
+    # viewers far to both sides widen it
+    h2, _ = g.perceived_fov_deg([[-0.6, 0, 0.5], [0.6, 0, 0.5]], d)
+    assert h2 > 100
+
+
+def test_display_dict_round_trip_and_errors():
+    d = Display.prototype().crop(100, 60, offset=(3, 4))
+    assert Display.from_dict(d.to_dict()) == d
+    with pytest.raises(ValueError, match="unknown display field"):
+        Display.from_dict({**d.to_dict(), "bogus": 1})
+    with pytest.raises(ValueError, match="pitch_m"):
+        Display(width=10, height=10, pitch_m=-1, spacing_m=0.03)
