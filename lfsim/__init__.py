@@ -49,6 +49,9 @@ _API = {
     "save_views": "io",
     "load_views": "io",
     "export_masks_png": "io",
+    "read_masks_meta": "io",
+    "read_views_meta": "io",
+    "FileFormatError": "io",
     # rendering
     "render_views": "render",
 }

@@ -101,7 +101,8 @@ def save_views(path, views, eyes, display: Display, *, meta: dict | None = None,
         Geometry the views are sampled on (``(H, W) == display.shape``).
     meta : dict, optional
         Free-form JSON-serialisable metadata (render settings, noise estimates, ...), stored
-        under ``"meta"`` and returned by :func:`read_views_meta`.
+        under ``"meta"`` and returned by :func:`read_views_meta`. numpy scalars and arrays are
+        stored as numbers and lists; NaN/Inf are refused.
     compression : str
         One of :data:`LOSSLESS_COMPRESSIONS`.
 
@@ -172,11 +173,13 @@ def load_views(path):
             views[i] = _read_part(inp, i, path, names[i])
     if not np.all(np.isfinite(views)):
         raise FileFormatError(f"{path}: views contain non-finite values")
+    if views.min() < 0:
+        raise FileFormatError(f"{path}: views contain negative values (min {views.min():g})")
     return views, eyes, display
 
 
 # =========================================================================== public API: masks
-def save_masks(path, masks: Masks, *, compression: str = "zip") -> Path:
+def save_masks(path, masks: Masks, *, compression: str = "none") -> Path:
     """Write a mask file: T front and T rear masks in playback order plus their metadata.
 
     Parameters
@@ -185,9 +188,10 @@ def save_masks(path, masks: Masks, *, compression: str = "zip") -> Path:
         Output file (OpenEXR; written atomically).
     masks : Masks
         ``front``/``rear`` ``(T, H, W, 3)`` float32 in [0, 1] and their metadata; ``extra`` must
-        be JSON-serialisable.
+        be JSON-serialisable (numpy scalars/arrays become numbers/lists; no NaN/Inf).
     compression : str
-        One of :data:`LOSSLESS_COMPRESSIONS` (``"none"`` loads fastest, ``"zip"`` is ~2× smaller).
+        One of :data:`LOSSLESS_COMPRESSIONS`. Default ``"none"``: float32 masks hardly compress
+        (``"zip"`` saves ~4 % at 4× the load time), and the driver must load fast.
 
     Returns
     -------
@@ -296,7 +300,7 @@ def export_masks_png(masks: Masks, folder, *, bits: int = 8, calibration=None) -
         With a calibration the PNGs hold the panel drive levels whose response is nearest to
         each transmittance (its ``bit_depth`` must be <= ``bits``; the levels are stored
         unscaled, ``manifest["max_level"]`` is the calibration's top level). Without one they
-        hold linearly quantised transmittance, ``round(t · (2^bits − 1))``.
+        hold linearly quantised transmittance, ``floor(t · (2^bits − 1) + 0.5)``.
 
     Returns
     -------
@@ -325,7 +329,7 @@ def export_masks_png(masks: Masks, folder, *, bits: int = 8, calibration=None) -
         top = 2 ** bits - 1
 
         def encode(x):
-            return np.rint(np.clip(x, 0.0, 1.0).astype(np.float64) * top).astype(dtype)
+            return np.floor(np.clip(x, 0.0, 1.0).astype(np.float64) * top + 0.5).astype(dtype)
 
     T = masks.rank
     H, W = masks.display.shape
@@ -408,14 +412,23 @@ def _check_views(views, display: Display, *, source: str) -> np.ndarray:
     return v
 
 
+def _json_default(obj):
+    """numpy scalars and arrays in ``meta``/``extra`` are stored as JSON numbers and lists."""
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
+
+
 def _header_json(header: dict) -> str:
     try:
-        return json.dumps(header, allow_nan=False, separators=(",", ":"))
+        return json.dumps(header, allow_nan=False, separators=(",", ":"), default=_json_default)
     except (TypeError, ValueError) as exc:
         # name the top-level key that fails (usually 'meta' or 'extra')
         for key, value in header.items():
             try:
-                json.dumps(value, allow_nan=False)
+                json.dumps(value, allow_nan=False, default=_json_default)
             except (TypeError, ValueError) as e:
                 raise ValueError(f"metadata field {key!r} is not JSON-serialisable: {e}") from None
         raise ValueError(f"metadata is not JSON-serialisable: {exc}") from None
