@@ -54,6 +54,8 @@ _API = {
     "FileFormatError": "io",
     # rendering
     "render_views": "render",
+    "RenderInfo": "render",
+    "resolve_scene": "render",
 }
 
 __all__ = sorted(_API) + ["__version__"]

@@ -1,0 +1,183 @@
+"""``lfsim render``: render target views of a scene to a views file.
+
+Examples::
+
+    lfsim render glasses --viewer-cm 0,0,75 --crop 960,540 --out glasses.exr
+    lfsim render forest --eye-cm -3.25,0,75 --eye-cm 3.25,0,75 --set depth_offset_m=-0.3 --out f.exr
+    lfsim render glasses --viewer-cm 0,0,75 --cone-radius-cm 0.5 --cone-points 5 --crop 480,270 --out g.exr
+    lfsim render fairy --conventional --fov-deg 10 --views 8 --distance-cm 75 --crop 480,270 --out c.exr
+
+Eye positions are in centimetres (display frame: x right, y up, z toward the viewer, origin at
+the panel centre); the display is the paper's prototype panel, optionally cropped at native
+pitch. Render settings and the achieved noise go into the views file's meta.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["add_parser", "run", "parse_triple", "parse_crop", "parse_views", "parse_fov"]
+
+
+def _floats(text: str, n_allowed, what: str) -> list[float]:
+    try:
+        vals = [float(t) for t in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what}: expected comma-separated numbers, got {text!r}") from None
+    if len(vals) not in n_allowed:
+        raise argparse.ArgumentTypeError(f"{what}: expected {' or '.join(map(str, n_allowed))} numbers, got {text!r}")
+    return vals
+
+
+def parse_triple(text: str) -> list[float]:
+    """``"X,Y,Z"`` (cm) → three floats."""
+    return _floats(text, (3,), "position")
+
+
+def parse_crop(text: str) -> list[int]:
+    """``"W,H[,COL,ROW]"`` → ints."""
+    vals = _floats(text, (2, 4), "--crop W,H[,COL,ROW]")
+    if any(v != int(v) for v in vals):
+        raise argparse.ArgumentTypeError(f"--crop: pixel counts must be integers, got {text!r}")
+    return [int(v) for v in vals]
+
+
+def parse_views(text: str) -> tuple[int, int]:
+    """``"NH"`` or ``"NHxNV"`` → (nh, nv)."""
+    parts = text.lower().split("x")
+    try:
+        nums = [int(p) for p in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--views: expected NH or NHxNV, got {text!r}") from None
+    if len(nums) not in (1, 2) or min(nums) < 1:
+        raise argparse.ArgumentTypeError(f"--views: expected NH or NHxNV (positive), got {text!r}")
+    return (nums[0], nums[1] if len(nums) == 2 else 1)
+
+
+def parse_fov(text: str) -> tuple[float, float]:
+    """``"H"`` or ``"H,V"`` degrees."""
+    vals = _floats(text, (1, 2), "--fov-deg H[,V]")
+    return (vals[0], vals[1] if len(vals) == 2 else 0.0)
+
+
+def parse_set(text: str) -> tuple[str, str]:
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"--set: expected name=value, got {text!r}")
+    k, v = text.split("=", 1)
+    if not k.strip():
+        raise argparse.ArgumentTypeError(f"--set: empty parameter name in {text!r}")
+    return k.strip(), v.strip()
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "render", help="render target views of a scene (Mitsuba 3)",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scene", help="scene name (glasses, fairy, forest, plane) or XML path")
+    eyes = p.add_mutually_exclusive_group(required=True)
+    eyes.add_argument("--eye-cm", type=parse_triple, action="append", metavar="X,Y,Z",
+                      help="an eye point in cm (repeat for several views)")
+    eyes.add_argument("--viewer-cm", type=parse_triple, metavar="X,Y,Z",
+                      help="head centre in cm: renders the two eyes (--ipd-cm apart)")
+    eyes.add_argument("--conventional", action="store_true",
+                      help="render the view grid of a conventional display (--fov-deg, --views, --distance-cm)")
+    p.add_argument("--ipd-cm", type=float, default=6.5, help="interpupillary distance, cm (default 6.5)")
+    p.add_argument("--cone-radius-cm", type=float, default=0.0,
+                   help="tracked: also render N-1 points on a circle of this radius around each eye (view cone)")
+    p.add_argument("--cone-points", type=int, default=5, help="tracked: points per view cone, the eye included (default 5)")
+    p.add_argument("--fov-deg", type=parse_fov, metavar="H[,V]", help="conventional: field of view, degrees")
+    p.add_argument("--views", type=parse_views, metavar="NH[xNV]", help="conventional: number of views")
+    p.add_argument("--distance-cm", type=float, default=75.0, help="conventional: viewing distance, cm (default 75)")
+    p.add_argument("--crop", type=parse_crop, metavar="W,H[,COL,ROW]",
+                   help="render a W×H window of the prototype panel at native pitch (default: centred)")
+    p.add_argument("--spp", type=int, help="fixed samples per pixel (default: adaptive)")
+    p.add_argument("--noise-db", type=float, help="adaptive sampling: target noise PSNR, dB (default 40)")
+    p.add_argument("--max-spp", type=int, help="adaptive sampling: most samples per pixel (default 1024)")
+    p.add_argument("--integrator", choices=("direct", "path"), help="force the integrator (default: from the scene)")
+    p.add_argument("--max-depth", type=int, help="force the path tracer's max_depth")
+    p.add_argument("--set", type=parse_set, action="append", default=[], metavar="NAME=VALUE",
+                   help="set a scene <default> parameter (repeatable), e.g. depth_offset_m=-0.3")
+    p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    p.add_argument("--variant", default="llvm_ad_rgb", help="Mitsuba variant (default llvm_ad_rgb)")
+    p.add_argument("--no-cache", action="store_true", help="do not read or write the render cache")
+    p.add_argument("--out", required=True, help="output views file (.exr)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def eyes_from_args(args):
+    """Eye points ``(N, 3)`` metres from the parsed arguments (validated)."""
+    import numpy as np
+
+    from ..geometry import check_eyes, cone_points, conventional_eyes, eyes_from_head
+
+    if args.conventional:
+        if args.fov_deg is None or args.views is None:
+            raise ValueError("--conventional needs --fov-deg H[,V] and --views NH[xNV]")
+        if args.distance_cm <= 0:
+            raise ValueError(f"--distance-cm must be positive, got {args.distance_cm}")
+        return conventional_eyes(args.fov_deg, args.views, args.distance_cm / 100.0)
+    if args.viewer_cm is not None:
+        eyes = eyes_from_head(np.asarray(args.viewer_cm) / 100.0, args.ipd_cm / 100.0)
+    else:
+        eyes = check_eyes(np.asarray(args.eye_cm, dtype=np.float64) / 100.0, name="--eye-cm")
+    if args.cone_radius_cm < 0:
+        raise ValueError(f"--cone-radius-cm must be >= 0, got {args.cone_radius_cm}")
+    if args.cone_radius_cm > 0:
+        eyes = np.concatenate([cone_points(e, args.cone_radius_cm / 100.0, args.cone_points) for e in eyes])
+    return eyes
+
+
+def display_from_args(args):
+    from ..geometry import Display
+
+    d = Display.prototype()
+    if args.crop:
+        w, h = args.crop[:2]
+        off = tuple(args.crop[2:4]) if len(args.crop) == 4 else None
+        try:
+            d = d.crop(w, h, off)
+        except ValueError as exc:
+            raise ValueError(f"--crop {','.join(map(str, args.crop))}: {exc}") from None
+    return d
+
+
+def run(args) -> int:
+    from ..io import save_views
+    from ..render import load_scene_file, render_views, select_variant
+
+    eyes = eyes_from_args(args)
+    display = display_from_args(args)
+    sf = load_scene_file(args.scene)
+    params = dict(args.set)
+    sf.check_params(params)                       # fail before any rendering
+    select_variant(args.variant)
+
+    bar = None
+    progress = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(eyes), unit="view", desc=f"render {sf.name}", file=sys.stderr)
+
+        def progress(done, total, rec):
+            noise = rec.get("noise_psnr_db")
+            bar.set_postfix(spp=rec["spp"], noise_db="-" if noise is None else f"{noise:.1f}",
+                            cached=rec["cached"])
+            bar.update(1)
+    try:
+        views, info = render_views(sf, eyes, display, spp=args.spp, params=params,
+                                   noise_target_db=args.noise_db, max_spp=args.max_spp,
+                                   integrator=args.integrator, max_depth=args.max_depth, seed=args.seed,
+                                   cache=not args.no_cache, progress=progress, return_info=True)
+    finally:
+        if bar is not None:
+            bar.close()
+    out = save_views(args.out, views, eyes, display, meta={"render": info.to_meta()})
+    worst = info.noise_psnr_db
+    print(f"{out}: {len(eyes)} views {display.width}x{display.height} of {sf.name} "
+          f"({info.settings.integrator}{'' if info.settings.max_depth is None else f', max_depth {info.settings.max_depth}'}; "
+          f"spp {min(info.spp)}-{max(info.spp)}; noise PSNR >= {worst:.1f} dB; "
+          f"{info.cache_hits} cached; {info.time_s:.1f} s)")
+    return 0

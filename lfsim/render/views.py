@@ -1,0 +1,235 @@
+"""``render_views``: target views of a scene, one per eye point, with Mitsuba 3.
+
+Tracked mode passes the constrained eye points only (two eyes, or a few cone points each);
+conventional mode passes :func:`lfsim.geometry.conventional_eyes`. Nothing else is rendered:
+there is no dense light field behind the views.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..geometry import Display, check_eyes
+from .cache import RenderCache, cache_key
+from .camera import sensor_dict
+from .sampling import render_adaptive
+from .scenes import SceneFile, load_scene_file
+from .settings import RenderSettings, choose_settings
+
+__all__ = ["render_views", "RenderInfo", "DEFAULT_VARIANT", "select_variant", "load_mitsuba_scene"]
+
+#: Mitsuba variant used when none is chosen and none is set.
+DEFAULT_VARIANT = "llvm_ad_rgb"
+
+
+def select_variant(variant: str | None = None) -> str:
+    """Set the Mitsuba variant (at an entry point) and return it.
+
+    ``None`` keeps a variant that is already set if it renders colour (RGB or spectral), else
+    sets :data:`DEFAULT_VARIANT`. Views are RGB, so monochromatic variants are refused.
+    """
+    import mitsuba as mi
+
+    current = mi.variant()
+    if variant is None:
+        want = current if current and "mono" not in current else DEFAULT_VARIANT
+    else:
+        want = variant
+    if "mono" in want:
+        raise ValueError(f"Mitsuba variant {want!r} is monochromatic; lfsim views need an RGB or "
+                         "spectral variant (e.g. llvm_ad_rgb)")
+    if want != current:
+        if want not in mi.variants():
+            raise ValueError(f"Mitsuba variant {want!r} is not available; available: {', '.join(mi.variants())}")
+        mi.set_variant(want)
+    return want
+
+
+def load_mitsuba_scene(sf: SceneFile, params: dict[str, str]):
+    """``mi.load_file`` with the merged parameters; Mitsuba errors become ValueError naming the file."""
+    import mitsuba as mi
+
+    try:
+        return mi.load_file(str(sf.path), **params)
+    except RuntimeError as exc:
+        msg = str(exc).strip().splitlines()
+        raise ValueError(f"{sf.path}: Mitsuba could not load the scene: {' '.join(msg[-3:])}") from None
+
+
+@dataclass
+class RenderInfo:
+    """The report of one :func:`render_views` call (stored in the views file's meta).
+
+    Attributes
+    ----------
+    scene, scene_name, scene_digest : str
+        Scene file path, name and content digest (file + referenced assets).
+    params : dict[str, str]
+        Scene parameters as rendered (defaults merged).
+    settings : RenderSettings
+    variant, mitsuba_version : str
+    views : list of dict
+        Per view: ``eye_m``, ``spp``, ``noise_psnr_db`` (None: identical halves), ``passes``,
+        ``time_s`` (render time; 0 for a cache hit), ``cached``, ``key``.
+    time_s : float
+        Wall time of the call.
+    """
+
+    scene: str
+    scene_name: str
+    scene_digest: str
+    params: dict
+    settings: RenderSettings
+    variant: str
+    mitsuba_version: str
+    views: list = field(default_factory=list)
+    time_s: float = 0.0
+
+    @property
+    def noise_psnr_db(self) -> float:
+        """Worst (lowest) estimated noise PSNR over the views, dB (inf if all were noise-free)."""
+        vals = [v["noise_psnr_db"] for v in self.views]
+        vals = [math.inf if x is None else x for x in vals]
+        return min(vals) if vals else math.nan
+
+    @property
+    def spp(self) -> list[int]:
+        return [v["spp"] for v in self.views]
+
+    @property
+    def cache_hits(self) -> int:
+        return sum(bool(v["cached"]) for v in self.views)
+
+    def to_meta(self) -> dict:
+        """JSON-ready dict for :func:`lfsim.io.save_views` ``meta``."""
+        worst = self.noise_psnr_db
+        return {
+            "renderer": "mitsuba3",
+            "scene": self.scene, "scene_name": self.scene_name, "scene_digest": self.scene_digest,
+            "params": dict(self.params),
+            "settings": self.settings.to_dict(),
+            "variant": self.variant, "mitsuba_version": self.mitsuba_version,
+            "noise_psnr_db_min": None if not math.isfinite(worst) else round(worst, 3),
+            "noise_peak": 1.0,
+            "views": [{k: v[k] for k in ("eye_m", "spp", "noise_psnr_db", "passes", "time_s", "cached")}
+                      for v in self.views],
+            "time_s": round(self.time_s, 3),
+        }
+
+
+def _cache_arg(cache):
+    if cache is True:
+        return RenderCache()
+    if cache is False or cache is None:
+        return None
+    if isinstance(cache, RenderCache):
+        return cache
+    return RenderCache(cache)
+
+
+def render_views(scene, eyes, display: Display, *, spp: int | None = None, params: dict | None = None,
+                 noise_target_db: float | None = None, max_spp: int | None = None,
+                 spp_start: int | None = None, integrator: str | None = None,
+                 max_depth: int | None = None, seed: int = 0, variant: str | None = None,
+                 cache=True, progress=None, return_info: bool = False):
+    """Render the target view of ``scene`` from each eye point on ``display``'s pixel grid.
+
+    Parameters
+    ----------
+    scene : str or Path
+        Scene name (``"glasses"``, ``"fairy"``, ``"forest"``, ``"plane"``) or XML path.
+    eyes : (N, 3) float, metres
+        Eye points, display frame, z > 0 (one view each).
+    display : Display
+        Window (or full panel) whose pixel grid each view samples on z = 0.
+    spp : int, optional
+        Fixed samples per pixel (rounded up to even). Default: adaptive sampling.
+    params : dict, optional
+        Scene ``<default>`` parameters to override (e.g. ``{"depth_offset_m": -0.3}``).
+    noise_target_db, max_spp, spp_start : optional
+        Adaptive sampling: target noise PSNR (dB, peak 1), ceiling and first round (spp).
+    integrator, max_depth : optional
+        Force ``"direct"``/``"path"`` and the path depth (default: chosen from the scene).
+    seed : int
+        Base seed.
+    variant : str, optional
+        Mitsuba variant; default: the one set, else ``llvm_ad_rgb``.
+    cache : bool or path or RenderCache
+        Use the per-view content cache (True: ``$LFSIM_CACHE`` or ``~/.cache/lfsim``).
+    progress : callable, optional
+        Called as ``progress(done, total, view_record)`` after each view.
+    return_info : bool
+        Also return the :class:`RenderInfo` report.
+
+    Returns
+    -------
+    views : (N, H, W, 3) float32, linear RGB
+        Row 0 at the top of the display.
+    info : RenderInfo
+        Only with ``return_info=True``.
+
+    Raises
+    ------
+    FileNotFoundError
+        Missing scene file or asset.
+    ValueError
+        Malformed scene, unknown parameter, eye at or behind the display, bad settings.
+    """
+    t0 = time.perf_counter()
+    eyes = check_eyes(eyes)
+    if not isinstance(display, Display):
+        raise ValueError(f"display must be a lfsim.Display, got {type(display).__name__}")
+    sf = load_scene_file(scene)
+    merged = sf.check_params(params)
+    variant = select_variant(variant)
+
+    import mitsuba as mi
+
+    mscene = load_mitsuba_scene(sf, merged)
+    settings = choose_settings(mscene, integrator=integrator, max_depth=max_depth, spp=spp,
+                               spp_start=spp_start, max_spp=max_spp, noise_target_db=noise_target_db,
+                               seed=seed)
+    store = _cache_arg(cache)
+    info = RenderInfo(scene=str(sf.path), scene_name=sf.name, scene_digest=sf.digest(), params=merged,
+                      settings=settings, variant=variant, mitsuba_version=mi.__version__)
+    base = {
+        "scene_digest": info.scene_digest,
+        "params": merged,
+        "window": {"width": display.width, "height": display.height, "pitch_m": display.pitch_m,
+                   "center_m": list(display.center_m)},
+        "settings": settings.cache_dict(),
+        "variant": variant,
+        "mitsuba": mi.__version__,
+    }
+    integ = None
+    H, W = display.shape
+    out = np.empty((len(eyes), H, W, 3), dtype=np.float32)
+    for i, eye in enumerate(eyes):
+        eye_l = [float(c) for c in eye]
+        key = cache_key({**base, "eye_m": eye_l})
+        hit = store.get(key) if store is not None else None
+        if hit is not None and hit[0].shape == (H, W, 3):
+            out[i] = hit[0]
+            rec = {**hit[1], "time_s": 0.0, "cached": True, "key": key}
+        else:
+            if integ is None:
+                integ = mi.load_dict(settings.integrator_dict())
+            sensor = mi.load_dict(sensor_dict(eye, display))
+
+            def render_pass(n, s, sensor=sensor):
+                return mi.render(mscene, sensor=sensor, integrator=integ, spp=int(n), seed=int(s)).numpy()
+
+            img, stats = render_adaptive(render_pass, settings, pixels=H * W)
+            out[i] = img
+            rec = {"eye_m": eye_l, **stats.to_dict(), "cached": False, "key": key}
+            if store is not None:
+                store.put(key, img, {k: v for k, v in rec.items() if k not in ("cached", "key")})
+        info.views.append(rec)
+        if progress is not None:
+            progress(i + 1, len(eyes), rec)
+    info.time_s = time.perf_counter() - t0
+    return (out, info) if return_info else out
