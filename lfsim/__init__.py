@@ -54,6 +54,13 @@ _API = {
     "FileFormatError": "io",
     # rendering
     "render_views": "render",
+    # hardware driver and tracking
+    "Player": "driver",
+    "replay": "driver",
+    "OpentrackUDP": "tracking",
+    "SimulatedTracker": "tracking",
+    "HeadPath": "tracking",
+    "TrackerCalibration": "tracking",
     "RenderInfo": "render",
     "resolve_scene": "render",
 }

@@ -1,0 +1,322 @@
+"""``lfsim drive``: play mask files on two stacked panels, or run the tracked live loop.
+
+Playback::
+
+    lfsim drive MASKS... [--front MONITOR --rear MONITOR | --layout span --position X,Y]
+                [--fps 144] [--headless] [--test-pattern NAME] [--duration S] [--hold S]
+
+shows sub-frame t of each mask file's front masks on the front panel and of its rear masks on
+the rear panel, t cycling in lock-step, converting transmittance to drive levels with the
+panels' calibration (``--calibration``, else the mask file's, else gamma 2.2). Several files
+play one after the other (``--hold`` seconds each); a file that cannot be shown (other
+resolution, newer format, unreadable) is reported and the last complete set stays on screen.
+
+Live::
+
+    lfsim drive --live SCENE_OR_VIEWS --tracker udp[:[HOST:]PORT] | sim:PATHFILE
+                [--crop WxH] [--rank T] [--iterations K] [--record DIR] ...
+
+``--headless`` renders into offscreen EGL framebuffers (no display needed); ``--dump DIR``
+then writes what each panel showed (PNG per panel and sub-frame of the last cycle).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser(
+        "drive", help="play mask files on two panels, or run the tracked live loop",
+        description="Drive a dual-LCD prototype: show the T front/rear sub-frames of mask files in lock-step "
+                    "(double-buffered), show alignment test patterns, or run the head-tracked live loop.")
+    p.add_argument("masks", nargs="*", metavar="MASKS", help="mask files (lfsim-masks EXR), played in order")
+    out = p.add_argument_group("outputs")
+    out.add_argument("--front", metavar="MONITOR", type=int, default=None,
+                     help="monitor index of the front panel (dual layout: one full-screen window per panel)")
+    out.add_argument("--rear", metavar="MONITOR", type=int, default=None, help="monitor index of the rear panel")
+    out.add_argument("--layout", choices=("span", "dual"), default=None,
+                     help="span: one window 2W×H across both panels (front left; default without --front/--rear); "
+                          "dual: a window per panel")
+    out.add_argument("--position", metavar="X,Y", default="0,0", help="desktop position of the spanning window")
+    out.add_argument("--panel-size", metavar="WxH", help="output panel resolution (default: the masks' panel)")
+    out.add_argument("--flip-front", choices=("x", "y", "xy"), help="mirror the front panel image (mounting)")
+    out.add_argument("--flip-rear", choices=("x", "y", "xy"), help="mirror the rear panel image (mounting)")
+    out.add_argument("--headless", action="store_true", help="offscreen EGL framebuffers instead of windows")
+    out.add_argument("--dump", metavar="DIR", help="headless: write the panels' last cycle as PNGs")
+    out.add_argument("--no-vsync", action="store_true", help="windows: do not wait for the vertical blank")
+    tm = p.add_argument_group("timing")
+    tm.add_argument("--fps", type=float, default=None, help="panel refresh rate (default: the display's, 144)")
+    tm.add_argument("--duration", type=float, default=None, metavar="S",
+                    help="run for S seconds (default: headless 1 s, windows until closed)")
+    tm.add_argument("--hold", type=float, default=None, metavar="S",
+                    help="seconds per mask file when several are given (default: duration / count)")
+    p.add_argument("--calibration", metavar="JSON",
+                   help="drive calibration file (DriveCalibration.to_dict, or {front: .., rear: ..})")
+    p.add_argument("--test-pattern", metavar="NAME",
+                   help="show a test pattern instead of masks: cross, grid[:N], checker[:N], solid:L, ramp, "
+                        "corners; suffix @front, @rear or @flip")
+    p.add_argument("--bits", type=int, default=None, help="panel bit depth for test patterns (default 8)")
+    p.add_argument("--stats", metavar="JSON", help="write frame statistics (and live latency) as JSON")
+    lv = p.add_argument_group("live loop")
+    lv.add_argument("--live", metavar="SCENE_OR_VIEWS",
+                    help="run the tracked loop: 'planes' (analytic), a views file (.exr) or a scene name/XML")
+    lv.add_argument("--tracker", metavar="SPEC", help="udp, udp:PORT, udp:HOST:PORT (opentrack) or sim:PATHFILE")
+    lv.add_argument("--tracker-calibration", metavar="JSON",
+                    help='tracker pose in the display frame: {"translation_m": [..], "ypr_deg": [..]}')
+    lv.add_argument("--ipd-cm", type=float, default=6.5, help="interpupillary distance (default 6.5 cm)")
+    lv.add_argument("--crop", metavar="WxH", help="live: factorize a centred native-pitch window of the prototype")
+    lv.add_argument("--rank", "-T", type=int, default=4, help="sub-frames T (default 4)")
+    lv.add_argument("--beta", type=float, default=None, help="perceived brightness β (default: paper 0.5 / T)")
+    lv.add_argument("--iterations", "-k", type=int, default=5, help="warm-started iterations per update (default 5)")
+    lv.add_argument("--method", default="exact", help="factorization method (default exact)")
+    lv.add_argument("--backend", choices=("llvm", "cuda"), default="llvm", help="Dr.Jit backend")
+    lv.add_argument("--cone", choices=("auto", "off"), default="auto",
+                    help="auto: widen view cones to the tracker's error and latency (paper §3.3)")
+    lv.add_argument("--spp", type=int, default=4, help="samples per pixel of live Mitsuba re-renders")
+    lv.add_argument("--sim-noise-cm", type=float, default=0.0, help="sim tracker: position noise σ (cm)")
+    lv.add_argument("--sim-latency-ms", type=float, default=0.0, help="sim tracker: latency (ms)")
+    lv.add_argument("--sim-rate-hz", type=float, default=60.0, help="sim tracker: sample rate (Hz)")
+    lv.add_argument("--sim-dropout-hz", type=float, default=0.0, help="sim tracker: random dropouts per second")
+    lv.add_argument("--record", metavar="DIR", help="record the tracker stream and masks into DIR")
+    lv.add_argument("--record-masks-every", type=int, default=1, metavar="N", help="save every N-th update's masks")
+    return p
+
+
+def _size(text: str, what: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"{what} must look like WIDTHxHEIGHT (e.g. 1920x1080), got {text!r}") from None
+    if w < 1 or h < 1:
+        raise ValueError(f"{what} must be positive, got {text!r}")
+    return w, h
+
+
+def _flip(v):
+    return (False, False) if v is None else ("x" in v, "y" in v)
+
+
+def _backend(args, panel_size, bits):
+    from ..driver.gl import HeadlessBackend, WindowBackend
+    layout = args.layout or ("dual" if (args.front is not None or args.rear is not None) else "span")
+    flip = {"front": _flip(args.flip_front), "rear": _flip(args.flip_rear)}
+    try:
+        if args.headless:
+            return HeadlessBackend(panel_size, bits, layout, flip=flip)
+        try:
+            x, y = (int(v) for v in args.position.split(","))
+        except ValueError:
+            raise ValueError(f"--position must be X,Y, got {args.position!r}") from None
+        monitors = (args.front if args.front is not None else 0, args.rear if args.rear is not None else 1)
+        return WindowBackend(panel_size, bits, layout, monitors=monitors, position=(x, y), vsync=not args.no_vsync,
+                             flip=flip)
+    except RuntimeError as exc:                 # no display / no GL: a one-line error, not a traceback
+        raise OSError(str(exc)) from None
+
+
+def _dump(be, player, folder, panel_size) -> list[str]:
+    """Write the last full cycle of each panel (re-presented) as 8/16-bit PNGs."""
+    from pathlib import Path
+
+    import numpy as np
+    import OpenImageIO as oiio
+
+    from .._files import atomic_path
+    cur = player.current
+    if cur is None:
+        return []
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for t in range(cur.rank):
+        be.present(player._shown_slot, t)
+        for panel in ("front", "rear"):
+            img = be.read_panel(panel)
+            fmt = oiio.UINT8 if img.dtype == np.uint8 else oiio.UINT16
+            path = folder / f"{panel}_t{t}.png"
+            with atomic_path(path) as tmp:
+                out = oiio.ImageOutput.create(str(tmp))
+                out.open(str(tmp), oiio.ImageSpec(img.shape[1], img.shape[0], 3, fmt))
+                out.write_image(np.ascontiguousarray(img))
+                out.close()
+            written.append(str(path))
+    return written
+
+
+def _print_stats(stats: dict, file=None) -> None:
+    file = file or sys.stdout
+    s = stats["frames"]
+    hz = f"{s['achieved_hz']:.1f} Hz" if s.get("achieved_hz") else "n/a"
+    jit = f"{1e3 * s['jitter_rms_s']:.3f} ms rms, {1e3 * s['jitter_max_s']:.3f} ms max" if s.get("jitter_rms_s") is not None else "n/a"
+    print(f"frames: {s['presented']} presented, {s['missed']} missed deadlines, {s['cycles']} cycles, "
+          f"{s['swaps']} mask sets swapped in, {s['refused']} refused; rate {hz}; jitter {jit}", file=file)
+    lat = stats.get("latency")
+    if lat and lat.get("shown"):
+        parts = ", ".join(f"{k[:-2]} {1e3 * v['mean']:.1f}" for k, v in lat.items()
+                          if isinstance(v, dict) and k != "total_s")
+        rate = lat.get("update_rate_hz")
+        print(f"live: {lat['shown']}/{lat['updates']} updates shown"
+              + (f" at {rate:.1f} Hz" if rate else "")
+              + f"; latency tracker→first photon {1e3 * lat['total_s']['mean']:.1f} ms mean "
+              f"({1e3 * lat['total_s']['max']:.1f} max); parts (ms): {parts}", file=file)
+
+
+def run(args) -> int:
+    import json
+    import warnings
+
+    from .._files import atomic_write_json
+    from ..calibration import DriveCalibration
+    from ..driver import DriverWarning, Player, test_pattern
+
+    if args.live and args.masks:
+        raise ValueError("give either MASKS or --live, not both")
+    if args.live and not args.tracker:
+        raise ValueError("--live needs --tracker udp[:PORT] or sim:PATHFILE")
+    if not args.live and not args.masks and not args.test_pattern:
+        raise ValueError("nothing to show: give MASKS, --test-pattern NAME or --live SCENE_OR_VIEWS")
+    if args.dump and not args.headless:
+        raise ValueError("--dump needs --headless (it reads the offscreen framebuffers back)")
+    calibration = None
+    if args.calibration:
+        from pathlib import Path
+        try:
+            d = json.loads(Path(args.calibration).read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{args.calibration}: not valid JSON ({exc})") from None
+        calibration = d if ("front" in d or "rear" in d) else DriveCalibration.from_dict(d, source=args.calibration)
+
+    if args.live:
+        return _run_live(args, calibration)
+
+    from ..io import read_masks_meta
+    from ..geometry import Display
+    metas = []
+    for path in args.masks:
+        try:
+            metas.append((path, read_masks_meta(path)))
+        except (ValueError, OSError):
+            pass                                   # reported when the player refuses it
+    if args.masks and not metas:
+        raise ValueError("none of the mask files can be read")
+    first = Display.from_dict(metas[0][1]["display"], source=metas[0][0]) if metas else None
+    if args.panel_size:
+        panel = _size(args.panel_size, "--panel-size")
+    elif first is not None:
+        panel = tuple(first.panel_size)
+    else:
+        panel = (1920, 1080)
+    bits = args.bits or (first.bit_depth if first is not None else 8)
+    fps = args.fps or (float(metas[0][1]["frame_rate_hz"]) if metas else 144.0)
+    duration = args.duration if args.duration is not None else (1.0 if args.headless else None)
+    be = _backend(args, panel, bits)
+    stats = {}
+    try:
+        player = Player(be, fps=fps, paced=True, calibration=calibration)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DriverWarning)     # reported below, once each
+            if args.test_pattern:
+                player.submit(test_pattern(args.test_pattern, panel, bits))
+                playlist = []
+            else:
+                playlist = list(args.masks)
+            hold = args.hold or (duration / max(len(playlist), 1) if duration else 10.0)
+            start = time.perf_counter()
+            k = 0
+            should_stop = getattr(be, "should_close", None)
+            while True:
+                if playlist and k < len(playlist) * (10 ** 9 if duration is None else 1) and \
+                        time.perf_counter() - start >= k * hold:
+                    path = playlist[k % len(playlist)]
+                    n_err = len(player.errors)
+                    if not player.submit_file(path):
+                        for msg in player.errors[n_err:]:
+                            print(f"lfsim drive: refused {msg}; still showing the last complete set", file=sys.stderr)
+                    k += 1
+                if duration is not None and time.perf_counter() - start >= duration:
+                    break
+                if should_stop is not None and be.should_close:
+                    break
+                if not player.step():
+                    if player.errors and not playlist[k:] and duration is None:
+                        break
+                    time.sleep(player.period_s)
+        stats = {"frames": player.stats.to_dict(), "backend": be.describe(), "errors": list(player.errors)}
+        if args.dump:
+            stats["dumped"] = _dump(be, player, args.dump, panel)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        be.close()
+    if stats:
+        _print_stats(stats)
+        if args.stats:
+            atomic_write_json(args.stats, stats)
+    return 0 if stats and stats["frames"]["presented"] > 0 else 1
+
+
+def _run_live(args, calibration) -> int:
+    import warnings
+
+    from .._files import atomic_write_json
+    from ..driver import Player
+    from ..driver.live import LiveLoop, ViewsLookup, target_source
+    from ..driver.recording import Recorder
+    from ..geometry import Display
+    from ..tracking import TrackerCalibration, TrackerWarning, ViewConePolicy, make_tracker
+
+    if args.rank < 1 or args.iterations < 1:
+        raise ValueError("--rank and --iterations must be >= 1")
+    if args.live.lower().endswith(".exr"):
+        source = ViewsLookup.load(args.live)
+        display = source.display
+    else:
+        display = Display.prototype()
+        if args.crop:
+            display = display.crop(*_size(args.crop, "--crop"))
+        kw = {"spp": args.spp} if args.live != "planes" else {}
+        source = target_source(args.live, display, **kw)
+    tcal = TrackerCalibration.load(args.tracker_calibration) if args.tracker_calibration else None
+    tkw = {"ipd_m": args.ipd_cm / 100.0}
+    if args.tracker.startswith("sim"):
+        tkw.update(noise_m=args.sim_noise_cm / 100.0, latency_s=args.sim_latency_ms / 1e3, rate_hz=args.sim_rate_hz,
+                   dropout_rate_hz=args.sim_dropout_hz)
+    tracker = make_tracker(args.tracker, calibration=tcal, **tkw)
+    panel = _size(args.panel_size, "--panel-size") if args.panel_size else tuple(display.panel_size)
+    fps = args.fps or display.refresh_hz
+    duration = args.duration if args.duration is not None else (5.0 if args.headless else 3600.0)
+    cone = ViewConePolicy(enabled=args.cone == "auto")
+    be = _backend(args, panel, display.bit_depth)
+    rec = None
+    try:
+        player = Player(be, fps=fps, paced=True, calibration=calibration)
+        if args.record:
+            rec = Recorder(args.record, {"display": display.to_dict(), "source": source.describe(),
+                                         "tracker": tracker.describe(), "ipd_m": tracker.ipd_m, "rank": args.rank,
+                                         "iterations": args.iterations, "method": args.method, "fps": fps,
+                                         "cone": {"enabled": cone.enabled, "k_sigma": cone.k_sigma}},
+                           masks_every=args.record_masks_every)
+        loop = LiveLoop(tracker, source, display, player, rank=args.rank, beta=args.beta, iterations=args.iterations,
+                        method=args.method, cone=cone, recorder=rec, fk={"backend": args.backend})
+        print(f"lfsim drive: live on {display.width}x{display.height} ({source.describe()['kind']} targets), "
+              f"tracker {tracker.describe()['kind']}"
+              + (f" on port {tracker.port}" if hasattr(tracker, "port") else "") + f", {duration:g} s",
+              file=sys.stderr)
+        with warnings.catch_warnings():
+            warnings.simplefilter("once", TrackerWarning)
+            stats = loop.run(duration, threaded=True, should_stop=lambda: getattr(be, "should_close", False))
+        stats["backend"] = be.describe()
+    finally:
+        be.close()
+        tracker.close()
+        if rec is not None:
+            done = {"end_s": time.perf_counter(), **(stats if "stats" in locals() else {})}
+            rec.close(done, loop.updates if "loop" in locals() else ())
+    _print_stats(stats)
+    if args.stats:
+        atomic_write_json(args.stats, stats)
+    return 0

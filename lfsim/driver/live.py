@@ -1,0 +1,422 @@
+"""The tracked live loop: tracker sample → targets for the eyes → warm-started factorization → swap.
+
+For each new tracker sample (paper §4.2): predict the eye positions at the expected first
+photon, size the view cone to the tracker's measured noise, the head speed and the measured
+latency (paper §3.3, :class:`~lfsim.tracking.ViewConePolicy`), get target views for the
+constrained points from a pluggable *target source*, run ``k`` iterations of
+:func:`lfsim.factorize.factorize` warm-started from the masks on screen, convert to drive levels
+and hand them to the :class:`~lfsim.driver.playback.Player`, which swaps them in at the next
+cycle boundary. When that set's sub-frame 0 is presented the update's end-to-end latency
+(tracker capture → first photon) and its parts are known (:class:`LiveUpdate`).
+
+Target sources: :class:`ViewsLookup` (nearest / inverse-distance blend of pre-rendered views
+around the expected head positions), :class:`RenderSource` (a fast Mitsuba re-render at
+reduced settings), :class:`PlanesSource` (analytic textured planes, exact at any eye).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..geometry import Display, check_eyes
+from ..tracking.cone import MotionEstimator, ViewConePolicy
+
+__all__ = ["LiveLoop", "LiveUpdate", "ViewsLookup", "RenderSource", "PlanesSource", "target_source"]
+
+
+# =========================================================================== target sources
+class ViewsLookup:
+    """Targets from a pre-rendered set of views (``lfsim render`` output) around the head positions.
+
+    Parameters
+    ----------
+    views : (M, H, W, 3) float32
+        Pre-rendered views.
+    eyes : (M, 3) float, metres
+        Their eye points.
+    display : Display
+    mode : {"nearest", "blend"}
+        ``nearest``: the view of the closest pre-rendered eye; ``blend``: inverse-distance
+        weighted mix of the ``k`` closest (smoother under motion, ghosts between far-apart views).
+    k : int
+        Views blended in ``blend`` mode.
+    """
+
+    kind = "views"
+
+    def __init__(self, views, eyes, display: Display, *, mode: str = "nearest", k: int = 3, path: str | None = None):
+        if mode not in ("nearest", "blend"):
+            raise ValueError(f"ViewsLookup: mode must be 'nearest' or 'blend', got {mode!r}")
+        self.views = np.asarray(views, dtype=np.float32)
+        self.eyes = check_eyes(eyes, name="pre-rendered eyes")
+        if self.views.ndim != 4 or self.views.shape[0] != self.eyes.shape[0] or self.views.shape[1:3] != display.shape:
+            raise ValueError(f"ViewsLookup: views {self.views.shape} do not match {self.eyes.shape[0]} eyes on a "
+                             f"{display.width}x{display.height} display")
+        self.display, self.mode, self.k, self.path = display, mode, max(1, int(k)), path
+
+    @classmethod
+    def load(cls, path, *, mode: str = "nearest", k: int = 3) -> "ViewsLookup":
+        from ..io import load_views
+        views, eyes, display = load_views(path)
+        return cls(views, eyes, display, mode=mode, k=k, path=str(path))
+
+    def targets(self, eyes) -> np.ndarray:
+        """Target views ``(N, H, W, 3)`` for the requested eye points."""
+        e = check_eyes(eyes)
+        d = np.linalg.norm(e[:, None, :] - self.eyes[None, :, :], axis=-1)       # (N, M)
+        if self.mode == "nearest" or self.eyes.shape[0] == 1:
+            return self.views[np.argmin(d, axis=1)].copy()
+        k = min(self.k, self.eyes.shape[0])
+        idx = np.argsort(d, axis=1)[:, :k]                                          # (N, k)
+        dk = np.take_along_axis(d, idx, axis=1)
+        w = 1.0 / np.maximum(dk, 1e-6)
+        w /= w.sum(axis=1, keepdims=True)
+        return np.einsum("nk,nkhwc->nhwc", w.astype(np.float32), self.views[idx])
+
+    def describe(self) -> dict:
+        return {"kind": self.kind, "path": self.path, "mode": self.mode, "k": self.k, "count": int(self.eyes.shape[0])}
+
+
+class RenderSource:
+    """Targets re-rendered with Mitsuba for each update (:func:`lfsim.render.render_views`).
+
+    ``spp`` is kept low for speed (the paper renders its real-time scene in OpenGL); the
+    render cache is off by default since eye positions rarely repeat.
+    """
+
+    kind = "render"
+
+    def __init__(self, scene, display: Display, *, spp: int = 4, max_depth: int | None = None, cache=False,
+                 params: dict | None = None):
+        self.scene, self.display, self.spp, self.max_depth = scene, display, int(spp), max_depth
+        self.cache, self.params = cache, params
+
+    def targets(self, eyes) -> np.ndarray:
+        from ..render import render_views
+        return np.asarray(render_views(self.scene, check_eyes(eyes), self.display, spp=self.spp,
+                                       max_depth=self.max_depth, cache=self.cache, params=self.params),
+                          dtype=np.float32)
+
+    def describe(self) -> dict:
+        return {"kind": self.kind, "scene": str(self.scene), "spp": self.spp, "max_depth": self.max_depth,
+                "params": self.params}
+
+
+class PlanesSource:
+    """Analytic targets: the textured planes of :mod:`lfsim.synthetic`, exact for any eye."""
+
+    kind = "planes"
+
+    def __init__(self, display: Display, depths_m=(-0.03, 0.0, 0.02), *, seed: int = 0, edges: bool = False):
+        self.display, self.depths_m, self.seed, self.edges = display, tuple(float(z) for z in depths_m), int(seed), edges
+
+    def targets(self, eyes) -> np.ndarray:
+        from ..synthetic import planes_views
+        return planes_views(check_eyes(eyes), self.display, self.depths_m, seed=self.seed, edges=self.edges)
+
+    def describe(self) -> dict:
+        return {"kind": self.kind, "depths_m": list(self.depths_m), "seed": self.seed, "edges": self.edges}
+
+
+def target_source(spec: str | dict, display: Display, **kw):
+    """Make a target source from a CLI string or a recorded ``describe()`` dict.
+
+    Strings: ``planes`` (analytic), a views file (``*.exr`` written by ``lfsim render``), or a
+    scene name / XML path (Mitsuba re-render).
+    """
+    if isinstance(spec, dict):
+        kind = spec.get("kind")
+        if kind == "planes":
+            return PlanesSource(display, spec.get("depths_m", (-0.03, 0.0, 0.02)), seed=spec.get("seed", 0),
+                                edges=spec.get("edges", False))
+        if kind == "views":
+            return ViewsLookup.load(spec["path"], mode=spec.get("mode", "nearest"), k=spec.get("k", 3))
+        if kind == "render":
+            return RenderSource(spec["scene"], display, spp=spec.get("spp", 4), max_depth=spec.get("max_depth"),
+                                params=spec.get("params"))
+        raise ValueError(f"unknown target source {spec!r}")
+    s = str(spec)
+    if s == "planes" or s.startswith("planes:"):
+        return PlanesSource(display, **kw)
+    if s.lower().endswith(".exr"):
+        src = ViewsLookup.load(s, **kw)
+        if src.display.shape != display.shape:
+            raise ValueError(f"{s}: views are {src.display.width}x{src.display.height} but the live display is "
+                             f"{display.width}x{display.height}")
+        return src
+    return RenderSource(s, display, **kw)
+
+
+# =========================================================================== the loop
+@dataclass
+class LiveUpdate:
+    """One live update and, once shown, its latency breakdown (seconds, clock times ``*_s``)."""
+
+    index: int
+    tracker_seq: int
+    capture_s: float
+    arrival_s: float
+    poll_s: float
+    eyes_m: list
+    predicted_eyes_m: list
+    constrained_points: int
+    cone: dict
+    stale: bool
+    targets_s: float = 0.0
+    factorize_s: float = 0.0
+    convert_s: float = 0.0
+    submitted_s: float = 0.0
+    serial: int = -1
+    first_photon_s: float | None = None
+    psnr_db: float | None = None
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def latency_s(self) -> float | None:
+        """Tracker capture → first photon of the new masks."""
+        return None if self.first_photon_s is None else self.first_photon_s - self.capture_s
+
+    def parts(self) -> dict:
+        """Latency parts: tracker (capture→arrival), queue (arrival→poll), targets, factorize,
+        convert (drive levels + submit), display (submitted→first photon: upload + wait for the
+        cycle boundary + the frame)."""
+        p = {"tracker_s": self.arrival_s - self.capture_s, "queue_s": self.poll_s - self.arrival_s,
+             "targets_s": self.targets_s, "factorize_s": self.factorize_s, "convert_s": self.convert_s}
+        p["display_s"] = None if self.first_photon_s is None else self.first_photon_s - self.submitted_s
+        p["total_s"] = self.latency_s
+        return p
+
+    def to_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in ("index", "tracker_seq", "capture_s", "arrival_s", "poll_s", "eyes_m",
+                                          "predicted_eyes_m", "constrained_points", "cone", "stale", "serial",
+                                          "first_photon_s", "psnr_db")}
+        d["latency"] = self.parts()
+        d.update(self.meta)
+        return d
+
+
+class LiveLoop:
+    """Recompute masks for the tracked eyes and feed them to a player.
+
+    Parameters
+    ----------
+    tracker : lfsim.tracking.Tracker
+    source : target source
+        ``targets(eyes) -> (N, H, W, 3)``.
+    display : Display
+        Geometry the masks are computed on (a crop is placed at its window offset).
+    player : Player
+        Shows the masks; its ``on_swap`` is taken over to time first photons.
+    rank, beta, iterations, method : factorization settings (``iterations`` = k per update;
+        ``beta`` in lfsim's time-average convention, default the paper's 0.5 at rank T, i.e. 0.5/T).
+    initial_iterations : int
+        Iterations of the first (cold-started) update (default 4k).
+    cone : ViewConePolicy
+        View-cone sizing (``ViewConePolicy(enabled=False)``: eye points only).
+    predict : bool
+        Extrapolate the eyes to the expected first photon with the measured head velocity.
+    latency_guess_s : float
+        Latency assumed for cone sizing and prediction until one has been measured.
+    factorize : callable, optional
+        ``factorize(views, eyes, display, *, rank, beta, iterations, method, init, seed)``
+        (default :func:`lfsim.factorize.factorize`).
+    recorder : Recorder, optional
+        Records the tracker stream, the updates and the mask sequence.
+    warm_floor : float
+        Warm starts clip the previous masks to ``[warm_floor, 1]``: a multiplicative update
+        cannot regrow a pixel that reached 0, and pixels driven dark for the previous eyes may
+        be needed for the new ones.
+    charge_compute : bool
+        With a :class:`VirtualClock`, advance it by the measured compute time of each update
+        (latency then includes computation; otherwise computation is free in clock time).
+    stale_refresh_s : float
+        While the tracker is stale, recompute with the widened cone at most this often.
+    fk : dict
+        Extra keyword arguments for ``factorize`` (``backend``, ...).
+    """
+
+    def __init__(self, tracker, source, display: Display, player, *, rank: int = 4, beta: float | None = None,
+                 iterations: int = 5, method: str = "exact", cone: ViewConePolicy | None = None, predict: bool = True,
+                 latency_guess_s: float = 0.05, factorize=None, recorder=None, stale_refresh_s: float = 0.1,
+                 seed: int = 0, clock=None, initial_iterations: int | None = None, charge_compute: bool = False,
+                 warm_floor: float = 0.02, fk: dict | None = None):
+        from ..masks import beta_from_paper
+        self.tracker, self.source, self.display, self.player = tracker, source, display, player
+        self.rank, self.iterations, self.method = int(rank), int(iterations), method
+        self.beta = beta_from_paper(0.5, self.rank) if beta is None else float(beta)
+        self.charge_compute = bool(charge_compute)
+        if not 0 <= warm_floor < 1:
+            raise ValueError(f"warm_floor must lie in [0, 1), got {warm_floor!r}")
+        self.warm_floor = float(warm_floor)
+        self.initial_iterations = int(initial_iterations if initial_iterations is not None else 4 * iterations)
+        self.cone = cone or ViewConePolicy()
+        self.predict = bool(predict)
+        self.latency_guess_s = float(latency_guess_s)
+        if factorize is None:
+            from ..factorize import factorize as _fz
+            factorize = _fz
+        self._factorize = factorize
+        self.fk = dict(fk or {})
+        self.recorder = recorder
+        self.stale_refresh_s = float(stale_refresh_s)
+        self.seed = int(seed)
+        self.clock = clock or player.clock
+        self.motion = MotionEstimator()
+        self.masks = None
+        self.updates: list[LiveUpdate] = []
+        self._by_serial: dict[int, LiveUpdate] = {}
+        self._last_stale_update = -np.inf
+        self._lock = threading.Lock()
+        self._prev_on_swap = player.on_swap
+        player.on_swap = self._on_swap
+        if recorder is not None:
+            tracker.add_listener(recorder.record_sample)
+
+    # ------------------------------------------------------------------ latency bookkeeping
+    def _on_swap(self, ev) -> None:
+        with self._lock:
+            up = self._by_serial.pop(ev.serial, None)
+        if up is not None:
+            up.first_photon_s = ev.first_photon_s
+            if self.recorder is not None:
+                self.recorder.record_update(up)
+        if self.recorder is not None:
+            self.recorder.record_swap(ev)
+        if self._prev_on_swap is not None:
+            self._prev_on_swap(ev)
+
+    def measured_latency_s(self) -> float:
+        """Median end-to-end latency of the last shown updates (the guess before any)."""
+        lat = [u.latency_s for u in self.updates[-16:] if u.latency_s is not None]
+        return float(np.median(lat)) if lat else self.latency_guess_s
+
+    def latency_summary(self) -> dict:
+        """Mean / median / max of each latency part over the shown updates."""
+        shown = [u for u in self.updates if u.first_photon_s is not None]
+        out = {"updates": len(self.updates), "shown": len(shown)}
+        if not shown:
+            return out
+        for key in shown[0].parts():
+            vals = np.array([u.parts()[key] for u in shown], dtype=np.float64)
+            out[key] = {"mean": float(vals.mean()), "median": float(np.median(vals)), "max": float(vals.max())}
+        if len(shown) > 1:
+            span = shown[-1].first_photon_s - shown[0].first_photon_s
+            out["update_rate_hz"] = (len(shown) - 1) / span if span > 0 else None
+        return out
+
+    # ------------------------------------------------------------------ one update
+    def update(self, now: float | None = None) -> LiveUpdate | None:
+        """Poll the tracker; for a new sample (or a widening stale cone) compute and submit masks."""
+        r = self.tracker.poll(now)
+        if self.recorder is not None and r is not None:
+            self.recorder.record_reading(r)
+        if r is None:
+            return None
+        if r.new:
+            self.motion.update(r.capture_time_s, r.pose.position)
+        elif not (r.stale and r.poll_time_s - self._last_stale_update >= self.stale_refresh_s):
+            return None
+        if r.stale:
+            self._last_stale_update = r.poll_time_s
+        latency = self.measured_latency_s()
+        speed = float(np.linalg.norm(self.motion.velocity_m_s))
+        eyes = np.asarray(r.eyes, dtype=np.float64)
+        pred = eyes
+        if self.predict and not r.stale and self.motion.samples >= 3:
+            # constant-velocity prediction to the expected first photon (capture + latency)
+            pred = eyes + self.motion.velocity_m_s[None, :] * latency
+            pred[:, 2] = np.maximum(pred[:, 2], 1e-3)
+        stale_age = max(0.0, r.age_s - self.tracker.stale_after_s) if r.stale else 0.0
+        radius = self.cone.required_radius(self.motion.noise_m, speed, latency, stale_age, predicted=pred is not eyes)
+        spec = self.cone.spec(radius, float(pred[:, 2].mean()), self.display)
+        pts = self.cone.eyes(pred, spec)
+        up = LiveUpdate(len(self.updates), r.seq, r.capture_time_s, r.arrival_time_s, r.poll_time_s, eyes.tolist(),
+                        pred.tolist(), int(pts.shape[0]), spec.to_dict(), r.stale)
+        t0 = time.perf_counter()
+        targets = self.source.targets(pts)
+        t1 = time.perf_counter()
+        iters = self.iterations if self.masks is not None else self.initial_iterations
+        init = self.masks
+        if init is not None and self.warm_floor > 0:
+            init = init.copy(front=np.maximum(init.front, self.warm_floor), rear=np.maximum(init.rear, self.warm_floor))
+        res = self._factorize(targets, pts, self.display, rank=self.rank, beta=self.beta, iterations=iters,
+                              method=self.method, init=init, seed=self.seed, **self.fk)
+        masks = res.masks
+        t2 = time.perf_counter()
+        hist = getattr(res, "history", None) or []
+        if hist and hist[-1].get("psnr_db") is not None:
+            up.psnr_db = float(hist[-1]["psnr_db"])
+        masks.extra = dict(masks.extra, live_update=up.index, tracker_seq=r.seq)
+        self.masks = masks
+        up.targets_s, up.factorize_s = t1 - t0, t2 - t1
+        up.meta["iterations"] = iters
+        with self._lock:
+            self.updates.append(up)
+        dset = self.player.convert(masks, source=f"live update {up.index}",
+                                   meta={"live_update": up.index, "tracker_seq": r.seq})
+        up.serial = dset.serial
+        with self._lock:
+            self._by_serial[dset.serial] = up          # before submitting: the swap may come at once
+        up.convert_s = time.perf_counter() - t2
+        if self.charge_compute and hasattr(self.clock, "advance"):
+            self.clock.advance(time.perf_counter() - t0)
+        up.submitted_s = self.clock()
+        self.player.submit(dset)
+        if self.recorder is not None:
+            self.recorder.record_masks(up, masks)
+        return up
+
+    # ------------------------------------------------------------------ running
+    def run(self, duration_s: float, *, threaded: bool = True, poll_interval_s: float = 0.001,
+            update_every_frames: int = 1, should_stop=None) -> dict:
+        """Run the loop for ``duration_s`` of clock time.
+
+        ``threaded``: updates in a worker thread, frames on this thread (the GL thread), real
+        clock. Otherwise single-threaded: an update is attempted every ``update_every_frames``
+        frames (with a :class:`VirtualClock` updates cost no clock time, which makes runs
+        reproducible; with the real clock a slow update blocks frames and shows up as missed
+        deadlines).
+        """
+        start = self.clock()
+        end = start + float(duration_s)
+        if not threaded:
+            n = 0
+            while self.clock() < end and not (should_stop and should_stop()):
+                if n % max(1, update_every_frames) == 0:
+                    self.update()
+                if not self.player.step():
+                    self.player.clock.sleep_until(self.clock() + self.player.period_s)
+                n += 1
+            return self.summary()
+        stop = threading.Event()
+        errors: list[BaseException] = []
+
+        def worker():
+            try:
+                while not stop.is_set():
+                    if self.update() is None:
+                        time.sleep(poll_interval_s)
+            except BaseException as exc:      # noqa: BLE001 - reported on the main thread
+                errors.append(exc)
+                stop.set()
+
+        th = threading.Thread(target=worker, name="lfsim-live", daemon=True)
+        th.start()
+        try:
+            while self.clock() < end and not stop.is_set() and not (should_stop and should_stop()):
+                if not self.player.step():
+                    time.sleep(self.player.period_s)
+        finally:
+            stop.set()
+            th.join()
+        if errors:
+            raise errors[0]
+        return self.summary()
+
+    def summary(self) -> dict:
+        return {"latency": self.latency_summary(), "frames": self.player.stats.to_dict(),
+                "tracker": self.tracker.stats.to_dict()}
