@@ -43,6 +43,9 @@ _API = {
     "reconstruct": "factorize",
     # metrics
     "psnr": "metrics",
+    "mse": "metrics",
+    "psnr_per_view": "metrics",
+    "mse_per_view": "metrics",
     # files
     "save_masks": "io",
     "load_masks": "io",

@@ -1,0 +1,191 @@
+"""Benchmark: the Dr.Jit exact core vs the scipy.sparse reference, and the compute floor.
+
+Measured side by side in one process (DESIGN.md §6, issue 2):
+
+* seconds per iteration of the Dr.Jit core (``"exact"``, LLVM) and of the float64
+  scipy.sparse reference at 960×540 and 1920×1080 crops, T = 4, 2 and 8 views, and the ratio;
+* iterations per second of the core at 480×270, T = 4, 2 views;
+* the floor: floating-point operations per iteration over the machine's measured float32 rate
+  (numpy matmul; the stated FMA peak is recorded too), and the compulsory memory traffic per
+  iteration over the measured copy bandwidth; the core's time is printed as a multiple of each.
+
+Timings are the median of several iterations after a warm-up (kernel compilation excluded);
+the machine is shared, so the minimum is recorded too.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+__all__ = ["run", "flops_per_iteration", "bytes_per_iteration"]
+
+
+def _eyes(n: int) -> np.ndarray:
+    """``n`` eye points: pairs of eyes (IPD 6.5 cm) of heads spread over x at 60–90 cm."""
+    from ..geometry import eyes_from_head
+
+    heads = max(1, n // 2)
+    xs = np.linspace(-0.15, 0.15, heads) if heads > 1 else [0.0]
+    zs = np.linspace(0.6, 0.9, heads) if heads > 1 else [0.75]
+    eyes = np.concatenate([eyes_from_head([x, 0.02 * k, z]) for k, (x, z) in enumerate(zip(xs, zs))])
+    return eyes[:n]
+
+
+def _problem(W: int, H: int, n_views: int, T: int = 4, seed: int = 0):
+    from ..factorize._common import prepare
+    from ..geometry import Display
+
+    d = Display.prototype().crop(W, H)
+    eyes = _eyes(n_views)
+    rng = np.random.default_rng(seed)
+    views = rng.uniform(0.05, 0.95, (n_views, H, W, 3)).astype(np.float32)
+    return prepare(views, eyes, d, rank=T, beta=0.125, iterations=0, seed=seed)
+
+
+def flops_per_iteration(core) -> float:
+    """Floating-point operations (an FMA counts 2) of one exact iteration of ``core``.
+
+    Ray pass per ray: 3T bilinear values × 3 FMA, R: 3T FMA, residual/energy/weights ≈ 15;
+    texel pass per texel, view and contributing ray: 6 products + 2·3T FMA; update: 3 per value.
+    """
+    T, N, HW = core.T, core.N, core.HW
+    C = 3 * T
+    ray = (3 * C + C + 15) * 2
+    taps_F = core.tab["KxF"] * core.tab["KyF"]
+    taps_G = core.tab["KxG"] * core.tab["KyG"]
+    texel = lambda taps: N * taps * (6 + 2 * C) * 2 + 3 * C        # noqa: E731
+    return float(2 * N * HW * ray + HW * (texel(taps_F) + texel(taps_G)))
+
+
+def bytes_per_iteration(core) -> float:
+    """Compulsory memory traffic of one iteration, bytes (each array touched once per pass)."""
+    N, HW, PL, PR = core.N, core.HW, core.PL, core.PR
+    ray_pass = 4 * (HW * PL + N * HW * (2 * PR + 8))                  # layer, packets in/out, constants
+    texel_pass = 4 * (N * HW * (PR + 4) + 2 * HW * PL)                # ray packets + yn, layer in/out
+    return float(2 * (ray_pass + texel_pass))
+
+
+def _machine_peaks(quick: bool) -> dict:
+    """Measured float32 matmul rate (FLOP/s) and memory copy bandwidth (B/s), best of a few."""
+    n = 768 if quick else 1536
+    a = np.random.default_rng(0).standard_normal((n, n)).astype(np.float32)
+    a @ a
+    best = min(_timeit(lambda: a @ a) for _ in range(3))
+    flops = 2.0 * n ** 3 / best
+    x = np.ones(32 * 2 ** 20 // 4, dtype=np.float32)                # 32 MiB
+    y = np.empty_like(x)
+    np.copyto(y, x)
+    bt = min(_timeit(lambda: np.copyto(y, x)) for _ in range(5))
+    return {"matmul_flops_per_s": flops, "copy_bytes_per_s": 2.0 * x.nbytes / bt,
+            "nominal_flops_per_s": _nominal_peak()}
+
+
+def _nominal_peak() -> float:
+    """Stated float32 FMA peak: cores × SIMD lanes × 2 FMA ports × 2 flops × base clock.
+
+    SIMD width from the CPU flags (AVX-512: 16, AVX2: 8 lanes); base clock from BogoMIPS / 2
+    (Linux reports 2× the TSC frequency). An upper bound, not a measurement.
+    """
+    import os
+
+    lanes, ghz = 4, 2.0
+    try:
+        info = open("/proc/cpuinfo").read()
+        lanes = 16 if " avx512f" in info else (8 if " avx2" in info else 4)
+        for line in info.splitlines():
+            if line.lower().startswith("bogomips"):
+                ghz = float(line.split(":")[1]) / 2000.0
+                break
+    except OSError:
+        pass
+    return float((os.cpu_count() or 1) * lanes * 2 * 2 * ghz * 1e9)
+
+
+def _timeit(f) -> float:
+    t = time.perf_counter()
+    f()
+    return time.perf_counter() - t
+
+
+def _time_core(prob, iterations: int):
+    from ..factorize.exact import ExactCore
+
+    core = ExactCore(prob, history_psnr=True)
+    core.upload_layers(prob.front0, prob.rear0)
+    core.iterate(2)                                                   # compile + warm up
+    _, hist = core.iterate(iterations)
+    s = np.array([h["seconds"] for h in hist])
+    return core, float(np.median(s)), float(s.min())
+
+
+def _time_reference(prob, iterations: int):
+    from ..factorize.reference import ReferenceOperator, reference_factorize
+
+    t = time.perf_counter()
+    op = ReferenceOperator(prob.eyes, prob.display, prob.mask)
+    build = time.perf_counter() - t
+    _, _, hist, _ = reference_factorize(prob.views, prob.eyes, prob.display, front=prob.front0,
+                                        rear=prob.rear0, beta=prob.beta, iterations=iterations, op=op)
+    s = np.array([h["seconds"] for h in hist])
+    return float(np.median(s)), float(s.min()), build
+
+
+def run(quick: bool = False) -> dict:
+    """Run the benchmark; prints a table and returns a JSON-serialisable record."""
+    import drjit as dr
+
+    peaks = _machine_peaks(quick)
+    print(f"machine: float32 matmul {peaks['matmul_flops_per_s'] / 1e9:.1f} GFLOP/s "
+          f"(stated FMA peak {peaks['nominal_flops_per_s'] / 1e9:.0f}), "
+          f"copy bandwidth {peaks['copy_bytes_per_s'] / 1e9:.1f} GB/s, "
+          f"Dr.Jit LLVM threads {dr.thread_count()}", flush=True)
+    if quick:
+        cases = [(240, 135, 2, 10, 3), (480, 270, 2, 10, 2)]
+    else:
+        cases = [(960, 540, 2, 10, 3), (960, 540, 8, 5, 2), (1920, 1080, 2, 5, 2), (1920, 1080, 8, 3, 1)]
+    rows = []
+    hdr = (f"{'crop':>10} {'views':>5} {'core s/it':>10} {'ref s/it':>9} {'ratio':>6} {'(min)':>6} "
+           f"{'GFLOP/it':>8} {'x flop floor':>12} {'x mem floor':>11}")
+    print(hdr, flush=True)
+    for W, H, n, k_core, k_ref in cases:
+        prob = _problem(W, H, n)
+        core, med, mn = _time_core(prob, k_core)
+        fl, by = flops_per_iteration(core), bytes_per_iteration(core)
+        del core                                                      # free device memory first
+        rmed, rmn, rbuild = _time_reference(prob, k_ref)
+        floor_f = fl / peaks["matmul_flops_per_s"]
+        floor_m = by / peaks["copy_bytes_per_s"]
+        row = {"width": W, "height": H, "views": n, "rank": 4,
+               "core_s_per_it": med, "core_s_per_it_min": mn,
+               "reference_s_per_it": rmed, "reference_s_per_it_min": rmn, "reference_build_s": rbuild,
+               "ratio": rmed / med, "ratio_of_minima": rmn / mn, "flops_per_it": fl, "bytes_per_it": by,
+               "flop_floor_s": floor_f, "mem_floor_s": floor_m,
+               "x_flop_floor": med / floor_f, "x_mem_floor": med / floor_m,
+               "x_nominal_flop_floor": med / (fl / peaks["nominal_flops_per_s"])}
+        rows.append(row)
+        print(f"{W:>5}x{H:<4} {n:>5} {med:>10.4f} {rmed:>9.3f} {rmed / med:>6.1f} {rmn / mn:>6.1f} {fl / 1e9:>8.2f} "
+              f"{med / floor_f:>12.1f} {med / floor_m:>11.1f}", flush=True)
+    # iterations per second at 480×270, T = 4, 2 views
+    prob = _problem(480, 270, 2)
+    core, med, mn = _time_core(prob, 10 if quick else 40)
+    threads = int(dr.thread_count())
+    ips = {"width": 480, "height": 270, "views": 2, "rank": 4, "s_per_it": med, "s_per_it_min": mn,
+           "iterations_per_s": 1.0 / med, "iterations_per_s_best": 1.0 / mn, "threads": threads}
+    print(f"480x270, T=4, 2 views: {1.0 / med:.1f} iterations/s (best {1.0 / mn:.1f}; target >= 30), "
+          f"{threads} Dr.Jit threads", flush=True)
+    if threads > 1:
+        # on a shared machine the thread pool's barriers can cost more than the second core gives
+        dr.set_thread_count(1)
+        try:
+            _, med1, mn1 = _time_core(prob, 10 if quick else 40)
+        finally:
+            dr.set_thread_count(threads)
+        ips.update({"s_per_it_1thread": med1, "iterations_per_s_1thread": 1.0 / med1})
+        print(f"480x270, T=4, 2 views, 1 Dr.Jit thread: {1.0 / med1:.1f} iterations/s (best {1.0 / mn1:.1f})",
+              flush=True)
+    return {"cases": rows, "realtime": ips, "machine_peaks": peaks,
+            "drjit_threads": int(dr.thread_count()),
+            "notes": "core = lfsim.factorize 'exact' on Dr.Jit LLVM (float32); reference = scipy.sparse "
+                     "float64 (lfsim.factorize.reference); ratio = reference / core s/it (medians)."}

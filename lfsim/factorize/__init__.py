@@ -1,0 +1,161 @@
+"""The factorization core: masks F_t (front) and G_t (rear) whose time-averaged product fits βL.
+
+``factorize(views, eyes, display, rank=T, beta=β, iterations=K, method=...)`` dispatches to a
+registered method (:data:`METHODS`):
+
+* ``"exact"`` (:mod:`.exact`): weighted Lee–Seung multiplicative updates with the exact
+  adjoint of lfsim's bilinear sampling operator, in Dr.Jit (LLVM or CUDA);
+* ``"paper-shader"`` (:mod:`.paper_shader`): the appendix GLSL shader of the paper (its forward
+  map, gather update and gain convention), in Dr.Jit.
+
+A float64 numpy/scipy.sparse implementation of the exact operator and updates lives in
+:mod:`.reference`. Conventions: ``docs/geometry.md``, update rules and performance:
+``docs/factorization.md``.
+
+References
+----------
+Chen et al., J. SID 22 (2014), §3.1–3.2, §4.2.1 and appendix A.
+"""
+
+from __future__ import annotations
+
+import sys as _sys
+import types as _types
+
+import numpy as np
+
+from ..geometry import Display, check_eyes
+from ..masks import Masks
+from ._common import INIT_RANGE, FactorizeResult, prepare
+from . import exact as _exact
+from . import paper_shader as _paper_shader
+
+__all__ = ["factorize", "FactorizeResult", "METHODS", "reconstruct", "INIT_RANGE"]
+
+#: name -> implementation ``run(problem, *, backend, callback, history_psnr) -> FactorizeResult``
+METHODS = {
+    "exact": _exact.run,
+    "paper-shader": _paper_shader.run,
+}
+
+
+def factorize(views, eyes, display: Display, *, rank: int, beta, iterations: int, method: str = "exact",
+              init=None, seed: int = 0, clamp: bool = True, backend: str | None = None, weights=None,
+              ray_gain=None, eps: float = 1e-9, callback=None, history_psnr: bool = True) -> FactorizeResult:
+    """Factorize target views into T front and T rear masks.
+
+    Minimises ``½ Σ_i Σ_p W_i(p) ‖β L_i(p) − g_i(p) R_i(p)‖²`` over ``0 ≤ F, G ≤ 1`` with
+    ``R_i(p) = (1/T) Σ_t F_t(x_F) G_t(x_G)`` (bilinear sampling, ``docs/geometry.md``).
+
+    Parameters
+    ----------
+    views : (N, H, W, 3) float32, linear
+        Target views ``L_i``, non-negative, one per eye, row 0 at the top of the display.
+    eyes : (N, 3) float, metres
+        Eye (view) points in the display frame, ``z > 0``.
+    display : Display
+        Panel or native-pitch window; ``(H, W)`` must match the views.
+    rank : int
+        Number of time-multiplexed sub-frames T (>= 1).
+    beta : float or array broadcastable to (N, H, W)
+        Perceived brightness in lfsim's time-average convention (``lfsim.beta_from_paper``);
+        per ray for viewing-angle compensation (paper §4.2.3).
+    iterations : int
+        Iterations (each updates F then G).
+    method : str
+        A key of :data:`METHODS`.
+    init : Masks or (front, rear), optional
+        Warm start ``(T, H, W, 3)`` in [0, 1]; otherwise seeded random init: F then G drawn
+        i.i.d. uniform on :data:`INIT_RANGE` with ``numpy.random.default_rng(seed)``.
+    seed : int
+    clamp : bool
+        Clamp masks to at most 1 after each update (without it the energy is non-increasing
+        and the returned masks are clipped to [0, 1] only when packed into ``Masks``; the
+        unclipped layers are in ``result.unclamped``).
+    backend : {"llvm", "cuda"}, optional
+        Dr.Jit backend (default ``"llvm"``, CPU).
+    weights : Weights or (N, H, W) bool, optional
+        Constrain only these rays (intersected with the in-window rays).
+    ray_gain : array broadcastable to (N, H, W, 3), optional
+        Known per-ray attenuation g >= 0 of the panel: the perceived image is ``g·R``.
+    eps : float
+        Added to the denominators of the updates.
+    callback : callable, optional
+        Called with each history entry as soon as it is known.
+    history_psnr : bool
+        Record the PSNR per iteration.
+
+    Returns
+    -------
+    FactorizeResult
+        ``.masks`` (:class:`lfsim.Masks`), ``.history`` (per-iteration dicts), ``.initial_energy``.
+    """
+    impl = METHODS.get(method)
+    if impl is None:
+        raise ValueError(f"unknown factorization method {method!r}; valid methods: {', '.join(sorted(METHODS))}")
+    prob = prepare(views, eyes, display, rank=rank, beta=beta, iterations=iterations, init=init,
+                   seed=seed, weights=weights, ray_gain=ray_gain, eps=eps, clamp=clamp)
+    return impl(prob, backend=backend, callback=callback, history_psnr=history_psnr)
+
+
+def reconstruct(masks, eyes, display: Display | None = None) -> np.ndarray:
+    """Perceived views of an ideal multiplicative stack, time-averaged over the T sub-frames.
+
+    Parameters
+    ----------
+    masks : Masks or (front, rear)
+        ``(T, H, W, 3)`` transmittances.
+    eyes : (N, 3) float, metres
+    display : Display, optional
+        Default: ``masks.display``.
+
+    Returns
+    -------
+    (N, H, W, 3) float32
+        ``(1/T) Σ_t F_t(x_F) G_t(x_G)`` (bilinear); 0 for unconstrained (out-of-window) rays.
+    """
+    from ._tables import build_tables
+
+    if isinstance(masks, Masks):
+        front, rear = masks.front, masks.rear
+        display = masks.display if display is None else display
+    else:
+        front, rear = masks
+    if display is None:
+        raise ValueError("reconstruct: a display is required when masks is a (front, rear) pair")
+    front = np.asarray(front, dtype=np.float32)
+    rear = np.asarray(rear, dtype=np.float32)
+    H, W = display.shape
+    if front.ndim != 4 or front.shape[1:] != (H, W, 3) or rear.shape != front.shape:
+        raise ValueError(f"masks must be (T, {H}, {W}, 3) for a {W}x{H} display, got {front.shape} / {rear.shape}")
+    eyes = check_eyes(eyes)
+    t = build_tables(eyes, display, inverse=False)
+    T = front.shape[0]
+    out = np.zeros((t.N, H, W, 3), dtype=np.float32)
+
+    def sample(X, tx, ty, i):
+        jx, fx = tx.j[i], tx.f[i].astype(np.float32)[None, None, :, None]
+        jy, fy = ty.j[i], ty.f[i].astype(np.float32)[None, :, None, None]
+        Xx = X[:, :, jx] * (1 - fx) + X[:, :, jx + 1] * fx            # (T, H, W, 3) along x
+        return Xx[:, jy] * (1 - fy) + Xx[:, jy + 1] * fy              # then along y
+
+    mask = t.mask()
+    for i in range(t.N):
+        R = (sample(front, t.xF, t.yF, i) * sample(rear, t.xG, t.yG, i)).sum(axis=0) / T
+        out[i] = np.where(mask[i][..., None], R, 0.0)
+    return out
+
+
+class _CallableModule(_types.ModuleType):
+    """``lfsim.factorize`` is both this subpackage and the function :func:`factorize`.
+
+    Once any ``lfsim.factorize.*`` module is imported, Python binds the attribute
+    ``lfsim.factorize`` to the subpackage, shadowing the lazily exported function; making the
+    package callable keeps ``lfsim.factorize(views, eyes, display, ...)`` working either way.
+    """
+
+    def __call__(self, *args, **kwargs):
+        return factorize(*args, **kwargs)
+
+
+_sys.modules[__name__].__class__ = _CallableModule

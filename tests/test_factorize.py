@@ -1,0 +1,424 @@
+"""The factorization core: operator, updates, agreement with the float64 reference, analytic cases."""
+
+import numpy as np
+import pytest
+
+import lfsim
+from lfsim.factorize import METHODS, FactorizeResult, factorize, reconstruct
+from lfsim.factorize._common import INIT_RANGE, prepare, random_init
+from lfsim.factorize.exact import ExactCore
+from lfsim.factorize.reference import ReferenceOperator, reference_factorize
+from lfsim.synthetic import TexturedPlane, raycast_planes, planes_views
+
+
+@pytest.fixture
+def views2(small_display, two_eyes):
+    return planes_views(two_eyes, small_display, seed=3)
+
+
+def _off_centre_eyes():
+    # eyes off-axis and at different distances: non-trivial shifts on both axes
+    return np.array([[-0.05, 0.02, 0.6], [0.04, -0.03, 0.8], [0.0, 0.05, 0.5]])
+
+
+# --------------------------------------------------------------------------- operator
+@pytest.mark.parametrize("layer", ["F", "G"])
+def test_adjoint_identity_core(small_display, rng, layer):
+    """<A x, y> = <x, Aᵀ y> for the Dr.Jit gather adjoint (float32 precision)."""
+    eyes = _off_centre_eyes()
+    H, W = small_display.shape
+    prob = prepare(np.ones((3, H, W, 3), np.float32), eyes, small_display, rank=3, beta=1.0, iterations=0)
+    core = ExactCore(prob)
+    x = rng.uniform(0, 1, (3, H, W, 3)).astype(np.float32)
+    other = rng.uniform(0, 1, (3, H, W, 3)).astype(np.float32)
+    y = rng.uniform(-1, 1, (3, H, W, 3)).astype(np.float32)
+    Ax = core.forward(x, other) if layer == "F" else core.forward(other, x)
+    Aty = core.adjoint(layer, y, other)
+    lhs = np.sum(Ax.astype(np.float64) * y)
+    rhs = np.sum(x.astype(np.float64) * Aty)
+    assert abs(lhs - rhs) <= 1e-5 * np.sum(np.abs(Ax) * np.abs(y))
+
+
+@pytest.mark.parametrize("layer", ["front", "rear"])
+def test_adjoint_identity_reference(small_display, rng, layer):
+    """The float64 sparse reference satisfies the adjoint identity to rounding."""
+    eyes = _off_centre_eyes()
+    H, W = small_display.shape
+    op = ReferenceOperator(eyes, small_display)
+    x = rng.uniform(0, 1, (2, H, W, 3))
+    other = rng.uniform(0, 1, (2, H, W, 3))
+    y = rng.uniform(-1, 1, (3, H, W, 3))
+    lhs = np.sum(op.linear(layer, x, other) * y)
+    rhs = np.sum(x * op.adjoint(layer, y, other))
+    assert lhs == pytest.approx(rhs, rel=1e-12)
+
+
+def test_core_operator_matches_reference(small_display, rng):
+    eyes = _off_centre_eyes()
+    H, W = small_display.shape
+    prob = prepare(np.ones((3, H, W, 3), np.float32), eyes, small_display, rank=2, beta=1.0, iterations=0)
+    core = ExactCore(prob)
+    op = ReferenceOperator(eyes, small_display)
+    F = rng.uniform(0, 1, (2, H, W, 3)).astype(np.float32)
+    G = rng.uniform(0, 1, (2, H, W, 3)).astype(np.float32)
+    y = rng.uniform(0, 1, (3, H, W, 3)).astype(np.float32)
+    np.testing.assert_allclose(core.forward(F, G), op.forward(F, G), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(core.adjoint("G", y, F), op.adjoint("rear", y, F), rtol=1e-5, atol=1e-6)
+    # reconstruct() is a third, numpy implementation of the same forward map
+    np.testing.assert_allclose(reconstruct((F, G), eyes, small_display), op.forward(F, G), rtol=1e-5, atol=1e-6)
+
+
+def test_adjoint_gather_tap_counts(small_display):
+    """Front texels receive from 2-3 view pixels per axis, rear from 1-2 (a_F < 1 < a_G)."""
+    from lfsim.factorize._tables import build_tables
+
+    t = build_tables(lfsim.eyes_from_head([0, 0, 0.75]), small_display)
+    assert t.inv["xF"][0].shape[2] == 3 and t.inv["yF"][0].shape[2] == 3
+    assert t.inv["xG"][0].shape[2] == 2 and t.inv["yG"][0].shape[2] == 2
+
+
+# --------------------------------------------------------------------------- updates
+@pytest.mark.parametrize("clamp", [True, False])
+def test_agrees_with_reference(small_display, two_eyes, views2, clamp):
+    """Per-iteration energy and final masks agree with the float64 scipy reference."""
+    K = 8
+    res = factorize(views2, two_eyes, small_display, rank=3, beta=0.4, iterations=K, clamp=clamp, seed=5)
+    prob = prepare(views2, two_eyes, small_display, rank=3, beta=0.4, iterations=K, clamp=clamp, seed=5)
+    F, G, hist, e0 = reference_factorize(views2, two_eyes, small_display, front=prob.front0, rear=prob.rear0,
+                                         beta=0.4, iterations=K, clamp=clamp)
+    assert res.initial_energy == pytest.approx(e0, rel=2e-6)
+    for a, b in zip(res.history, hist, strict=True):
+        assert a["iteration"] == b["iteration"]
+        assert a["energy"] == pytest.approx(b["energy"], rel=2e-5)
+    front, rear = (res.masks.front, res.masks.rear) if clamp else res.unclamped
+    np.testing.assert_allclose(front, F, atol=2e-5, rtol=1e-4)
+    np.testing.assert_allclose(rear, G, atol=2e-5, rtol=1e-4)
+
+
+@pytest.mark.parametrize("rank", [1, 5])
+def test_close_eye_and_odd_rank_agree_with_reference(rank):
+    """An eye 8 cm from the panel (a_F = 0.79: up to 3 taps/axis, big shifts) and T = 1 / 5
+    (packets padded 3 → 4 and 15 → 16 values)."""
+    d = lfsim.Display.prototype().crop(36, 28)
+    eyes = np.array([[0.003, -0.002, 0.08], [0.0, 0.0, 0.75]])
+    views = planes_views(eyes, d, seed=2)
+    res = factorize(views, eyes, d, rank=rank, beta=0.4, iterations=3, seed=1)
+    prob = prepare(views, eyes, d, rank=rank, beta=0.4, iterations=3, seed=1)
+    F, G, hist, _ = reference_factorize(views, eyes, d, front=prob.front0, rear=prob.rear0, beta=0.4,
+                                        iterations=3)
+    for a, b in zip(res.history, hist, strict=True):
+        assert a["energy"] == pytest.approx(b["energy"], rel=2e-5)
+    np.testing.assert_allclose(res.masks.front, F, atol=2e-5, rtol=1e-4)
+    np.testing.assert_allclose(res.masks.rear, G, atol=2e-5, rtol=1e-4)
+
+
+def test_many_views_recorded_loop_agrees_with_reference():
+    """More views than are unrolled (UNROLL_VIEWS): the symbolic view loop gives the same result."""
+    from lfsim.factorize.exact import UNROLL_VIEWS
+
+    d = lfsim.Display.prototype().crop(40, 24)
+    eyes = lfsim.conventional_eyes(20.0, UNROLL_VIEWS + 2, 0.75)
+    views = planes_views(eyes, d, seed=6)
+    res = factorize(views, eyes, d, rank=2, beta=0.3, iterations=4, seed=3)
+    prob = prepare(views, eyes, d, rank=2, beta=0.3, iterations=4, seed=3)
+    F, G, hist, _ = reference_factorize(views, eyes, d, front=prob.front0, rear=prob.rear0, beta=0.3,
+                                        iterations=4)
+    for a, b in zip(res.history, hist, strict=True):
+        assert a["energy"] == pytest.approx(b["energy"], rel=2e-5)
+    np.testing.assert_allclose(res.masks.rear, G, atol=2e-5, rtol=1e-4)
+    sh = factorize(views, eyes, d, rank=2, beta=0.3, iterations=3, seed=3, method="paper-shader")
+    assert sh.history[-1]["energy"] < sh.initial_energy
+
+
+def test_zero_iterations_returns_init(small_display, two_eyes, views2):
+    res = factorize(views2, two_eyes, small_display, rank=2, beta=0.5, iterations=0, seed=4)
+    f0, r0 = random_init(2, small_display.shape, 4)
+    np.testing.assert_array_equal(res.masks.front, f0)
+    assert res.history == [] and res.energy == res.initial_energy > 0
+
+
+def test_agrees_with_reference_per_ray_beta_and_gain(small_display, two_eyes, views2, rng):
+    H, W = small_display.shape
+    beta = rng.uniform(0.2, 0.5, (2, H, W))
+    gain = rng.uniform(0.6, 1.0, (2, H, W, 3))
+    res = factorize(views2, two_eyes, small_display, rank=2, beta=beta, ray_gain=gain, iterations=5, seed=2)
+    prob = prepare(views2, two_eyes, small_display, rank=2, beta=beta, iterations=5, seed=2)
+    F, G, hist, _ = reference_factorize(views2, two_eyes, small_display, front=prob.front0, rear=prob.rear0,
+                                        beta=beta.astype(np.float32), ray_gain=gain.astype(np.float32),
+                                        iterations=5)
+    for a, b in zip(res.history, hist, strict=True):
+        assert a["energy"] == pytest.approx(b["energy"], rel=2e-5)
+    np.testing.assert_allclose(res.masks.front, F, atol=2e-5, rtol=1e-4)
+
+
+def test_energy_non_increasing_without_clamp(small_display, views2):
+    eyes = _off_centre_eyes()[:2]
+    views = planes_views(eyes, small_display, seed=4)
+    res = factorize(views, eyes, small_display, rank=3, beta=0.8, iterations=25, clamp=False)
+    e = np.array([res.initial_energy] + [h["energy"] for h in res.history])
+    assert np.all(np.diff(e) <= 1e-6 * e[:-1])
+    assert e[-1] < 0.2 * e[0]
+
+
+def test_masks_in_unit_range_and_history(small_display, two_eyes, views2):
+    res = factorize(views2, two_eyes, small_display, rank=2, beta=0.9, iterations=6)
+    assert isinstance(res, FactorizeResult)
+    for X in (res.masks.front, res.masks.rear):
+        assert X.dtype == np.float32 and X.shape == (2, 48, 64, 3)
+        assert X.min() >= 0.0 and X.max() <= 1.0
+    assert res.masks.front.max() == 1.0              # β = 0.9 needs bright masks: the clamp is active
+    assert [h["iteration"] for h in res.history] == list(range(1, 7))
+    assert all(h["seconds"] > 0 and np.isfinite(h["psnr_db"]) for h in res.history)
+    assert res.masks.method == "exact" and res.masks.iterations == 6 and res.masks.beta == 0.9
+    # the history PSNR is the PSNR of reconstruct() over the constrained rays
+    R = reconstruct(res.masks, two_eyes)
+    w = lfsim.tracked_weights(two_eyes, small_display)
+    assert res.history[-1]["psnr_db"] == pytest.approx(lfsim.psnr(R, views2, beta=0.9, weights=w), abs=1e-3)
+
+
+def test_deterministic_for_seed(small_display, two_eyes, views2):
+    a = factorize(views2, two_eyes, small_display, rank=2, beta=0.5, iterations=3, seed=11)
+    b = factorize(views2, two_eyes, small_display, rank=2, beta=0.5, iterations=3, seed=11)
+    c = factorize(views2, two_eyes, small_display, rank=2, beta=0.5, iterations=3, seed=12)
+    np.testing.assert_array_equal(a.masks.front, b.masks.front)
+    np.testing.assert_array_equal(a.masks.rear, b.masks.rear)
+    assert not np.array_equal(a.masks.front, c.masks.front)
+
+
+@pytest.mark.parametrize("flag", ["use_freeze", "branch_extra", "fused_energy"])
+def test_core_variants_identical(small_display, two_eyes, views2, monkeypatch, flag):
+    """The performance switches (frozen step, branch around rare taps, fused energy) change
+    nothing but speed: same masks bit for bit, same energies to float64-sum rounding."""
+    prob = prepare(views2, two_eyes, small_display, rank=3, beta=0.5, iterations=4, seed=9)
+    out = {}
+    for value in (True, False):
+        monkeypatch.setattr(ExactCore, flag, value)
+        core = ExactCore(prob)
+        core.upload_layers(prob.front0, prob.rear0)
+        e0, hist = core.iterate(4)
+        out[value] = (core.download_layers(), [h["energy"] for h in hist])
+    np.testing.assert_array_equal(out[True][0][0], out[False][0][0])
+    np.testing.assert_array_equal(out[True][0][1], out[False][0][1])
+    np.testing.assert_allclose(out[True][1], out[False][1], rtol=1e-6)
+
+
+def test_random_init_distribution():
+    f, g = random_init(3, (40, 50), seed=0)
+    lo, hi = INIT_RANGE
+    for x in (f, g):
+        assert x.dtype == np.float32 and lo <= x.min() and x.max() < hi
+        assert x.mean() == pytest.approx((lo + hi) / 2, abs=0.01)
+    assert not np.array_equal(f, g)
+
+
+def test_warm_start_continues(small_display, two_eyes, views2):
+    first = factorize(views2, two_eyes, small_display, rank=3, beta=0.5, iterations=10)
+    warm = factorize(views2, two_eyes, small_display, rank=3, beta=0.5, iterations=5, init=first.masks)
+    assert warm.initial_energy == pytest.approx(first.energy, rel=1e-4)
+    assert warm.history[-1]["energy"] < first.energy
+    # the pair form works too
+    pair = factorize(views2, two_eyes, small_display, rank=3, beta=0.5, iterations=5,
+                     init=(first.masks.front, first.masks.rear))
+    np.testing.assert_array_equal(pair.masks.front, warm.masks.front)
+
+
+def test_flat_image_on_front_plane_rank1(small_display):
+    """An image lying on the front layer's plane is exactly F = image, G = 1: > 45 dB at rank 1."""
+    H, W = small_display.shape
+    eyes = np.array([[-0.0325, 0.0, 0.75], [0.0325, 0.0, 0.75], [0.1, 0.05, 0.6]])
+    img = np.random.default_rng(7).uniform(0.1, 0.9, (H, W, 3))
+    plane = TexturedPlane(z_m=small_display.front_z, center_m=small_display.center_m, size_m=(np.inf, np.inf),
+                          texture=img, texel_m=small_display.pitch_m)
+    views = raycast_planes([plane], eyes, small_display)             # independent bilinear ray cast
+    beta = 0.9
+    res = factorize(views, eyes, small_display, rank=1, beta=beta, iterations=200)
+    R = reconstruct(res.masks, eyes)
+    w = lfsim.tracked_weights(eyes, small_display)
+    assert lfsim.psnr(R, views, beta=beta, weights=w) > 45.0
+    # and the analytic solution itself is exact under lfsim's operator
+    exact = reconstruct((beta * img[None].astype(np.float32), np.ones((1, H, W, 3), np.float32)), eyes,
+                        small_display)
+    assert lfsim.psnr(exact, views, beta=beta, weights=w) > 80.0
+
+
+# --------------------------------------------------------------------------- methods
+def test_paper_shader_runs_and_differs(small_display, two_eyes, views2):
+    ex = factorize(views2, two_eyes, small_display, rank=3, beta=0.25, iterations=15, seed=1)
+    sh = factorize(views2, two_eyes, small_display, rank=3, beta=0.25, iterations=15, seed=1,
+                   method="paper-shader")
+    assert sh.masks.method == "paper-shader"
+    assert sh.masks.front.min() >= 0 and sh.masks.front.max() <= 1
+    # it optimises the same objective: energy falls a lot, but not along the exact path
+    assert sh.history[-1]["energy"] < 0.1 * sh.initial_energy
+    assert sh.initial_energy == pytest.approx(ex.initial_energy, rel=1e-6)
+    diff = np.abs(sh.masks.front - ex.masks.front).mean()
+    assert diff > 1e-3
+    rel = abs(sh.history[-1]["energy"] - ex.history[-1]["energy"]) / ex.history[-1]["energy"]
+    assert rel > 1e-3
+
+
+def test_lfsim_factorize_callable_after_subpackage_import(small_display, two_eyes, views2):
+    """`lfsim.factorize` stays callable although this module imported the subpackage."""
+    import lfsim.factorize as sub
+
+    assert lfsim.factorize is sub
+    a = lfsim.factorize(views2, two_eyes, small_display, rank=1, beta=0.5, iterations=2)
+    b = factorize(views2, two_eyes, small_display, rank=1, beta=0.5, iterations=2)
+    np.testing.assert_array_equal(a.masks.front, b.masks.front)
+
+
+def test_methods_registry():
+    assert set(METHODS) >= {"exact", "paper-shader"}
+    with pytest.raises(ValueError, match="valid methods: exact, paper-shader"):
+        factorize(np.zeros((1, 4, 4, 3)), [[0, 0, 0.7]], lfsim.Display.prototype().crop(4, 4), rank=1,
+                  beta=1, iterations=1, method="nope")
+
+
+def test_weights_subset(small_display, two_eyes, views2):
+    """A user W that drops view 1 leaves view 1 unconstrained (energy counts only view 0)."""
+    H, W = small_display.shape
+    mask = np.zeros((2, H, W), bool)
+    mask[0] = True
+    res = factorize(views2, two_eyes, small_display, rank=2, beta=0.5, iterations=4, weights=mask)
+    R = reconstruct(res.masks, two_eyes)
+    geo = lfsim.tracked_weights(two_eyes, small_display).masks
+    e = 0.5 * np.sum(((0.5 * views2 - R) ** 2)[0][geo[0]])
+    assert res.energy == pytest.approx(e, rel=1e-4)
+
+
+# --------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize("case, match", [
+    ("behind", "behind the display"),
+    ("count", "2 views but 1 eye"),
+    ("nan", "non-finite"),
+    ("negative", "non-negative"),
+    ("shape", "views are 32x48 but the display window is 64x48"),
+    ("channels", r"shape \(N, H, W, 3\)"),
+    ("rank", "rank must be an integer >= 1"),
+    ("beta", "beta must be positive"),
+    ("init", "init front masks must have shape"),
+    ("gain", "ray_gain must be"),
+])
+def test_bad_input(small_display, two_eyes, views2, case, match):
+    kw = dict(rank=2, beta=0.5, iterations=1)
+    views, eyes = views2.copy(), two_eyes.copy()
+    if case == "behind":
+        eyes[1, 2] = -0.1
+    elif case == "count":
+        eyes = eyes[:1]
+    elif case == "nan":
+        views[0, 3, 4, 1] = np.nan
+    elif case == "negative":
+        views[1, 0, 0, 0] = -0.5
+    elif case == "shape":
+        views = views[:, :, :32]
+    elif case == "channels":
+        views = views[..., :2]
+    elif case == "rank":
+        kw["rank"] = 0
+    elif case == "beta":
+        kw["beta"] = -1.0
+    elif case == "init":
+        kw["init"] = (np.ones((3, 48, 64, 3)), np.ones((2, 48, 64, 3)))
+    elif case == "gain":
+        kw["ray_gain"] = -np.ones(3)
+    with pytest.raises(ValueError, match=match):
+        factorize(views, eyes, small_display, **kw)
+
+
+def test_bad_backend(small_display, two_eyes, views2):
+    with pytest.raises(ValueError, match="unknown backend"):
+        factorize(views2, two_eyes, small_display, rank=1, beta=0.5, iterations=1, backend="metal")
+
+
+# --------------------------------------------------------------------------- CUDA
+@pytest.mark.gpu
+def test_cuda_matches_llvm(small_display, two_eyes, views2):
+    import drjit as dr
+
+    if not dr.has_backend(dr.JitBackend.CUDA):
+        pytest.skip("no CUDA device")
+    for method in ("exact", "paper-shader"):
+        a = factorize(views2, two_eyes, small_display, rank=3, beta=0.5, iterations=5, method=method)
+        b = factorize(views2, two_eyes, small_display, rank=3, beta=0.5, iterations=5, method=method,
+                      backend="cuda")
+        np.testing.assert_allclose(b.masks.front, a.masks.front, atol=1e-4)
+        assert b.energy == pytest.approx(a.energy, rel=1e-4)
+
+
+# --------------------------------------------------------------------------- paper shader vs numpy
+def _shader_numpy(views, eyes, display, F, G, beta, iterations):
+    """Independent numpy transcription of the appendix shader (scipy.ndimage bilinear sampling).
+
+    Index space: texel k's centre is at index k; mapView2LayerF/G(p) = p ∓ s·(p − u_e) with
+    s = (d/2)/e_z and u_e the eye in pixel coordinates (per axis, rows measured downward).
+    """
+    from scipy.ndimage import map_coordinates
+
+    T = F.shape[0]
+    H, W = display.shape
+    F, G = F.astype(np.float64).copy(), G.astype(np.float64).copy()
+    gain = T * beta
+
+    def samp(img, yy, xx):                               # img (H, W) at index positions
+        return map_coordinates(img, [yy, xx], order=1, mode="nearest", prefilter=False)
+
+    def inside(yy, xx):
+        return (yy >= 0) & (yy <= H - 1) & (xx >= 0) & (xx <= W - 1)
+
+    geo = []
+    for e in eyes:
+        s = display.front_z / e[2]
+        ue, ve = display.to_pixel(e[0], e[1])
+        geo.append((s, ue, ve))
+    P_r, P_c = np.mgrid[0:H, 0:W].astype(np.float64)
+
+    def rec_images():
+        out, masks = [], []
+        for s, ue, ve in geo:
+            fy, fx = P_r - s * (P_r - ve), P_c - s * (P_c - ue)
+            gy, gx = P_r + s * (P_r - ve), P_c + s * (P_c - ue)
+            m = inside(fy, fx) & inside(gy, gx)
+            r = np.zeros((H, W, 3))
+            for t in range(T):
+                for c in range(3):
+                    r[..., c] += samp(F[t, ..., c], fy, fx) * samp(G[t, ..., c], gy, gx)
+            out.append(r * m[..., None])
+            masks.append(m)
+        return out, masks
+
+    def update(X, O, sign):
+        rec, masks = rec_images()
+        S = np.zeros_like(X)
+        Tt = np.zeros_like(X)
+        for i, (s, ue, ve) in enumerate(geo):
+            a = 1 - sign * s                              # this layer: k = p − sign·s·(p − u_e)
+            py, px = (P_r - sign * s * ve) / a, (P_c - sign * s * ue) / a
+            oy, ox = py + sign * s * (py - ve), px + sign * s * (px - ue)
+            valid = inside(py, px) & inside(oy, ox)
+            src = views[i] * masks[i][..., None] * gain
+            for t in range(T):
+                for c in range(3):
+                    o = samp(O[t, ..., c], oy, ox) * valid
+                    S[t, ..., c] += o * samp(src[..., c], py, px)
+                    Tt[t, ..., c] += o * samp(rec[i][..., c], py, px)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            new = np.where(Tt > 0, X * S / Tt, X)
+        return np.minimum(new, 1.0)
+
+    for _ in range(iterations):
+        F = update(F, G, +1)
+        G = update(G, F, -1)
+    return F, G
+
+
+def test_paper_shader_matches_numpy_transcription(rng):
+    d = lfsim.Display.prototype().crop(40, 30)
+    eyes = np.array([[-0.04, 0.01, 0.6], [0.05, -0.02, 0.7]])
+    views = planes_views(eyes, d, seed=8)
+    F0 = rng.uniform(0.2, 1, (2, 30, 40, 3)).astype(np.float32)
+    G0 = rng.uniform(0.2, 1, (2, 30, 40, 3)).astype(np.float32)
+    res = factorize(views, eyes, d, rank=2, beta=0.3, iterations=2, method="paper-shader", init=(F0, G0))
+    F, G = _shader_numpy(views.astype(np.float64), eyes, d, F0, G0, 0.3, 2)
+    np.testing.assert_allclose(res.masks.front, F, atol=1e-4, rtol=1e-4)
+    np.testing.assert_allclose(res.masks.rear, G, atol=1e-4, rtol=1e-4)
