@@ -55,6 +55,10 @@ _API = {
     "read_masks_meta": "io",
     "read_views_meta": "io",
     "FileFormatError": "io",
+    # display stack simulator
+    "simulate": "stack",
+    "rung_report": "stack",
+    "drive_calibration": "stack",
     # rendering
     "render_views": "render",
     # hardware driver and tracking

@@ -1,0 +1,131 @@
+"""``lfsim simulate MASKS (--eye-cm X,Y,Z ... | --viewer-cm X,Y,Z | --camera-cm X,Y,Z) [--model RUNG]
+[--target VIEWS] --out PERCEIVED [--metrics JSON]``: masks → perceived views through the stack.
+
+Renders what eyes (or a camera) see through the simulated dual-LCD stack (:func:`lfsim.stack.
+simulate`) and writes them as a views file (``lfsim.save_views``). Given ``--target VIEWS`` it
+also scores them: PSNR per view of ``perceived/β`` against the targets over constrained rays
+(β from the mask file); with only ``--target`` the views are simulated at the targets' own eyes.
+``--compare`` adds, per rung, the PSNR and its change (:func:`lfsim.stack.rung_report`).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+__all__ = ["add_parser", "run", "parse_point_cm"]
+
+
+def parse_point_cm(text: str, *, option: str):
+    """``"X,Y,Z"`` in centimetres → a (3,) list in metres, with a clear error."""
+    parts = text.split(",")
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        vals = []
+    if len(vals) != 3:
+        raise ValueError(f"{option} expects X,Y,Z in centimetres (e.g. 0,0,75), got {text!r}")
+    return [v / 100.0 for v in vals]
+
+
+def add_parser(subparsers):
+    from ..stack.ladder import DEFAULT_RUNG, RUNGS
+
+    p = subparsers.add_parser(
+        "simulate", help="render perceived views of a mask file through the simulated LCD stack",
+        description="Simulate what eyes or a camera see through the dual-LCD stack showing MASKS.")
+    p.add_argument("masks", metavar="MASKS", help="mask file (from `lfsim factorize`)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--eye-cm", action="append", metavar="X,Y,Z", help="an eye point, cm (repeatable)")
+    where.add_argument("--viewer-cm", metavar="X,Y,Z", help="head centre, cm: two eyes --ipd-cm apart")
+    where.add_argument("--camera-cm", metavar="X,Y,Z", help="a single camera point, cm")
+    p.add_argument("--ipd-cm", type=float, default=6.5, help="interpupillary distance for --viewer-cm (default 6.5)")
+    p.add_argument("--model", "-m", choices=RUNGS, default=DEFAULT_RUNG,
+                   help=f"stack model rung (default {DEFAULT_RUNG}; docs/physics.md)")
+    p.add_argument("--target", metavar="VIEWS", help="target views to score against (and their eyes)")
+    p.add_argument("--out", "-o", required=True, metavar="PERCEIVED", help="output views file (.exr)")
+    p.add_argument("--metrics", metavar="JSON", help="write PSNR per view and settings as JSON")
+    p.add_argument("--compare", action="store_true", help="with --target: PSNR of every rung (rung report)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress messages")
+    return p
+
+
+def _eyes(args, targets_eyes):
+    import numpy as np
+
+    from ..geometry import check_eyes, eyes_from_head
+
+    if args.eye_cm:
+        return check_eyes([parse_point_cm(t, option="--eye-cm") for t in args.eye_cm], name="--eye-cm")
+    if args.viewer_cm:
+        return eyes_from_head(parse_point_cm(args.viewer_cm, option="--viewer-cm"), args.ipd_cm / 100.0)
+    if args.camera_cm:
+        return check_eyes([parse_point_cm(args.camera_cm, option="--camera-cm")], name="--camera-cm")
+    if targets_eyes is not None:
+        return np.asarray(targets_eyes)
+    raise ValueError("give the eye positions (--eye-cm, --viewer-cm or --camera-cm) or --target VIEWS")
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from .._files import atomic_write_json
+    from ..io import load_masks, load_views, save_views
+    from ..stack import rung_report, simulate
+    from ..stack.sampling import constrained
+
+    masks = load_masks(args.masks)
+    targets = t_eyes = None
+    if args.target:
+        targets, t_eyes, t_display = load_views(args.target)
+        if t_display.shape != masks.display.shape:
+            raise ValueError(f"--target {args.target}: views are {t_display.width}x{t_display.height} but the "
+                             f"masks are for {masks.display.width}x{masks.display.height}")
+    eyes = _eyes(args, t_eyes)
+    if targets is not None and (eyes.shape != t_eyes.shape or not np.allclose(eyes, t_eyes)):
+        raise ValueError("--target views were rendered for other eye points than the ones simulated; "
+                         "drop the eye options to simulate at the targets' eyes")
+    say = (lambda m: None) if args.quiet else (lambda m: print(f"[simulate] {m}", file=sys.stderr, flush=True))
+    say(f"{args.model}: {eyes.shape[0]} view(s) of {masks.display.width}x{masks.display.height}, T={masks.rank}")
+    t0 = time.perf_counter()
+    views = simulate(masks, eyes, masks.display, model=args.model, progress=say)
+    seconds = time.perf_counter() - t0
+    save_views(args.out, np.maximum(views, 0.0), eyes, masks.display,
+               meta={"source": "lfsim simulate", "masks": str(args.masks), "model": args.model,
+                     "beta": masks.beta})
+    say(f"wrote {args.out} ({seconds:.2f} s)")
+    record = {"masks": str(args.masks), "model": args.model, "views": eyes.shape[0], "beta": masks.beta,
+              "seconds": seconds, "eyes_m": eyes.tolist(),
+              "mean_perceived": float(views.mean())}
+    if targets is not None:
+        from ..metrics import psnr, psnr_per_view
+
+        w = constrained(masks.display, eyes)
+        per = psnr_per_view(views, targets, beta=masks.beta, weights=w)
+        record["psnr_db_per_view"] = [float(x) for x in per]
+        record["psnr_db"] = float(psnr(views, targets, beta=masks.beta, weights=w))
+        record["perceived_brightness"] = float(views[w].mean()) if w.any() else None
+        for i, v in enumerate(per):
+            say(f"view {i}: PSNR {v:.2f} dB")
+        if args.compare:
+            rep = rung_report(masks, eyes, masks.display, targets=targets, beta=masks.beta)
+            record["rungs"] = rep["rungs"]
+            for name, r in rep["rungs"].items():
+                say(f"rung {name:9s}: {np.mean(r['psnr_target_db']):6.2f} dB, {r['seconds']:.2f} s")
+    if args.metrics:
+        record = _finite(record)
+        atomic_write_json(args.metrics, record)
+    return 0
+
+
+def _finite(obj):
+    """Replace ±inf/NaN (perfect or empty PSNR) by strings so the JSON stays strict."""
+    import math
+
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return str(obj)
+    return obj

@@ -1,0 +1,94 @@
+"""Panel characterization figures (stack issue): conoscopic maps, grey levels vs angle,
+effective gamma vs angle, and the paper's Fig. 5 analogue. Each function returns ``(fig, axes)``.
+
+Data come from :mod:`lfsim.stack.characterize`; this module only draws.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .style import add_caption, new_figure, series_colors, to_srgb
+
+__all__ = ["plot_conoscope", "plot_grey_levels", "plot_effective_gamma", "plot_fig5"]
+
+#: Iso-contrast lines drawn on the contrast map.
+ISO_CONTRAST = (10, 50, 100, 200, 500)
+
+
+def plot_conoscope(data: dict, *, caption: str | None = None):
+    """Polar (conoscopic) maps of white, black and contrast with iso-contrast lines.
+
+    ``data``: :func:`lfsim.stack.characterize.conoscope`. Radius = polar angle θ (degrees),
+    angle = azimuth (0° = +x, right; 90° = +y, up).
+    """
+    from matplotlib.colors import LogNorm
+
+    fig, axes = new_figure(1, 3, size=(12.5, 4.4), subplot_kw={"projection": "polar"})
+    psi = np.radians(data["azimuth_deg"])
+    th = data["theta_deg"]
+    P, R = np.meshgrid(psi, th, indexing="ij")
+    maps = [("white (rel. backlight)", data["white"], None), ("black (rel. backlight)", data["black"], LogNorm()),
+            ("contrast ratio", data["contrast"], LogNorm(vmin=1))]
+    for ax, (title, z, norm) in zip(axes, maps):
+        m = ax.pcolormesh(P, R, z, shading="auto", cmap="viridis", norm=norm)
+        fig.colorbar(m, ax=ax, shrink=0.75, pad=0.1)
+        ax.set_title(title, fontsize=10)
+        ax.set_rlabel_position(200)
+        ax.set_yticks([20, 40, 60, 80])
+        ax.set_yticklabels(["20°", "40°", "60°", "80°"], fontsize=7)
+    levels = [c for c in ISO_CONTRAST if data["contrast"].min() < c < data["contrast"].max()]
+    if levels:
+        cs = axes[2].contour(P, R, data["contrast"], levels=levels, colors="white", linewidths=0.8)
+        axes[2].clabel(cs, fmt="%d", fontsize=7)
+    add_caption(fig, caption or f"Simulated TN LCD (rear | cell | middle polarizer), channel {data['channel']}; "
+                                "0° = right, 90° = up; white iso-contrast lines.")
+    return fig, axes
+
+
+def plot_grey_levels(data: dict, *, caption: str | None = None):
+    """Normalised luminance of the grey levels vs horizontal and vertical angle (crossings = inversion)."""
+    fig, axes = new_figure(1, 2, size=(11, 4.2), sharey=True)
+    cols = series_colors(len(data["grey"]))
+    for ax, key, label in ((axes[0], "horizontal", "horizontal angle (°, + = right)"),
+                           (axes[1], "vertical", "vertical angle (°, + = viewer above)")):
+        for i, g in enumerate(data["grey"]):
+            ax.plot(data["angles_deg"], data[key][i], color=cols[i], label=f"{g:.3f}")
+        ax.set_xlabel(label)
+        ax.set_yscale("log")
+        ax.set_ylim(1e-3, 1.5)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("luminance / on-axis white")
+    axes[1].legend(title="grey level", fontsize=7, ncol=2)
+    add_caption(fig, caption or f"{len(data['grey'])} grey levels of a γ = {data['gamma']:g} grey scale calibrated "
+                                f"on-axis, channel {data['channel']}; crossing curves = grey-level inversion.")
+    return fig, axes
+
+
+def plot_effective_gamma(data: dict, *, nominal: float = 2.2, caption: str | None = None):
+    """Effective gamma vs horizontal and vertical angle (``effective_gamma`` output)."""
+    fig, ax = new_figure(1, 1, size=(6.4, 4.0))
+    ax.plot(data["angles_deg"], data["horizontal"], label="horizontal")
+    ax.plot(data["angles_deg"], data["vertical"], label="vertical (+ = above)")
+    ax.axhline(nominal, color="0.5", lw=0.8, ls="--", label=f"on-axis γ = {nominal:g}")
+    ax.set_xlabel("viewing angle (°)")
+    ax.set_ylabel("effective gamma")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    add_caption(fig, caption or "Least-squares power-law exponent of the calibrated grey scale at each angle.")
+    return fig, ax
+
+
+def plot_fig5(on_axis, off_axis, corrected, *, caption: str | None = None, titles=None):
+    """Paper Fig. 5 analogue: one panel seen on-axis, off-axis, and off-axis after correction."""
+    fig, axes = new_figure(1, 3, size=(12, 3.0))
+    titles = titles or ("on-axis", "off-axis, uncorrected", "off-axis, angle-dependent correction")
+    scale = max(float(np.percentile(on_axis, 99.5)), 1e-6)
+    for ax, img, t in zip(axes, (on_axis, off_axis, corrected), titles):
+        ax.imshow(to_srgb(img / scale), interpolation="nearest")
+        ax.set_title(t, fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    if caption:
+        add_caption(fig, caption)
+    return fig, axes

@@ -1,0 +1,394 @@
+"""The model ladder: one API, four rungs of physical fidelity.
+
+=============  =======================================================================  ==========
+rung           what it models                                                            cost
+=============  =======================================================================  ==========
+``ideal``      the multiplicative stack of the factorization core (``lfsim.reconstruct``)  1×
+``gamma``      ideal × the paper's angle-dependent brightness ``exp(−θ²/a² − φ²/b²)``      ~1×
+               (a, b fitted to the TN stack, §4.2.3)
+``tn``         polarization model: sheet polarizers (finite extinction, off-axis leak),    ~4×
+               two TN cells (director from Frank–Oseen, extended Jones per ray and
+               colour), 8-bit drive with on-axis calibration, backlight cos^m falloff
+``prototype``  tn + backlight non-uniformity + diffuser (blur, depolarization) +           ~12×
+               front-panel misalignment + LC temporal response
+=============  =======================================================================  ==========
+
+All rungs return perceived views ``(N, H, W, 3)`` float32 in the factorization's units: the
+time average over the T sub-frames, normalised so that both layers at full transmittance seen
+on-axis (panel centre) give 1. So ``ideal`` is exactly the core's ``R``, and ``R/β`` compares
+with the target views. :func:`rung_report` measures how much each rung changes PSNR; the default
+rung (:data:`DEFAULT_RUNG`) is chosen from it (``docs/physics.md``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..geometry import Display, check_eyes
+from .elements import Backlight, Diffuser, LCResponse, Misalignment
+from .panel import LCDStack, StackTables, dot4, stack_tables
+from .sampling import bilinear, constrained, ideal_views, layer_coords, texel_directions
+
+__all__ = ["simulate", "StackParams", "RUNGS", "DEFAULT_RUNG", "rung_report", "check_masks", "psnr_views"]
+
+#: Rungs from cheapest to most complete.
+RUNGS = ("ideal", "gamma", "tn", "prototype")
+#: Default rung of :func:`simulate` and ``lfsim simulate`` (see docs/physics.md, "Choosing a rung").
+DEFAULT_RUNG = "prototype"
+
+
+@dataclass(frozen=True)
+class StackParams:
+    """Parameters of every element; each rung switches on the elements it models.
+
+    Parameters
+    ----------
+    stack : LCDStack
+        Polarizers, cells, wavelengths and the tabulation grid.
+    backlight, diffuser, misalignment, temporal : element dataclasses
+        Used by the ``prototype`` rung only (switch one off with ``enabled=False``).
+    calibration : {"on-axis", "tracked", "raw"}
+        How mask transmittances become drive levels in the polarized rungs: ``"on-axis"``
+        inverts each layer's on-axis response per channel (what a calibrated driver does);
+        ``"tracked"`` inverts, per screen tile (``tile_px``), the response toward the tracked
+        head (``calibration_point_m``, default the mean of the eyes), normalised to that
+        direction's own white (so only the white falloff remains: compensate it with
+        ``ray_gain``); ``"raw"`` uses the mask value as the drive code.
+    subpixel_stripes : bool
+        ``prototype`` rung: model the vertical R|G|B sub-pixel stripes of both panels: channel c
+        of a pixel sits at ``(c − 1)/3`` pixel from its centre (R left, B right), so each channel
+        samples both layers a third of a pixel apart (box-filter approximation of the colour
+        filters). Off by default.
+    calibration_point_m : (3,) float or None
+        Head position the ``"tracked"`` calibration aims at, metres.
+    tile_px : int
+        Screen tiles (pixels) sharing one viewing direction in the response look-up.
+    gamma_ab_deg : (a, b) or None
+        Angular-brightness constants of the ``gamma`` rung, degrees; None: fitted to ``stack``
+        (:func:`lfsim.stack.compensation.fit_angular_falloff`).
+    """
+
+    stack: LCDStack = field(default_factory=LCDStack)
+    backlight: Backlight = field(default_factory=Backlight)
+    diffuser: Diffuser = field(default_factory=Diffuser)
+    misalignment: Misalignment = field(default_factory=lambda: Misalignment(shift_m=(0.5 * 0.0311e-2, 0.0),
+                                                                           rotation_deg=0.01, gap_error_m=2e-4))
+    temporal: LCResponse = field(default_factory=LCResponse)
+    calibration: str = "on-axis"
+    gamma_ab_deg: tuple[float, float] | None = None
+    calibration_point_m: tuple[float, float, float] | None = None
+    subpixel_stripes: bool = False
+    tile_px: int = 8
+
+    def __post_init__(self):
+        if int(self.tile_px) != self.tile_px or not (1 <= self.tile_px <= 256):
+            raise ValueError(f"StackParams.tile_px must be an integer in [1, 256], got {self.tile_px!r}")
+        if self.calibration not in ("on-axis", "tracked", "raw"):
+            raise ValueError(f"StackParams.calibration must be 'on-axis', 'tracked' or 'raw', got {self.calibration!r}")
+        if self.gamma_ab_deg is not None:
+            a, b = self.gamma_ab_deg
+            if not (a > 0 and b > 0):
+                raise ValueError(f"StackParams.gamma_ab_deg must be two positive angles, got {self.gamma_ab_deg!r}")
+
+
+def check_masks(masks, display: Display):
+    """``(front, rear)`` float32 arrays from a :class:`lfsim.Masks` or a pair; checked against ``display``."""
+    if hasattr(masks, "front") and hasattr(masks, "rear"):
+        md = getattr(masks, "display", None)
+        if md is not None and (md.shape != display.shape or not math.isclose(md.pitch_m, display.pitch_m)
+                               or not math.isclose(md.spacing_m, display.spacing_m)
+                               or not np.allclose(md.center_m, display.center_m)):
+            raise ValueError(f"masks were made for display {md.width}x{md.height} pitch {md.pitch_m:g} m "
+                             f"spacing {md.spacing_m:g} m at {md.center_m}, but the simulation uses "
+                             f"{display.width}x{display.height} pitch {display.pitch_m:g} m spacing "
+                             f"{display.spacing_m:g} m at {display.center_m}")
+        front, rear = masks.front, masks.rear
+    else:
+        try:
+            front, rear = masks
+        except (TypeError, ValueError):
+            raise ValueError("masks must be a lfsim.Masks or a (front, rear) pair of (T, H, W, 3) arrays") from None
+    front = np.asarray(front, dtype=np.float32)
+    rear = np.asarray(rear, dtype=np.float32)
+    H, W = display.shape
+    for name, a in (("front", front), ("rear", rear)):
+        if a.ndim != 4 or a.shape[1:] != (H, W, 3):
+            raise ValueError(f"masks.{name} has shape {a.shape}, but the display is {W}x{H}: expected (T, {H}, {W}, 3)")
+        if not np.all(np.isfinite(a)) or a.min() < 0 or a.max() > 1:
+            raise ValueError(f"masks.{name} must be finite transmittances in [0, 1]")
+    if front.shape != rear.shape:
+        raise ValueError(f"front {front.shape} and rear {rear.shape} masks differ in shape")
+    return front, rear
+
+
+# --------------------------------------------------------------------------- drive mapping
+def on_axis_responses(tab: StackTables, bit_depth: int = 8) -> dict:
+    """On-axis responses at the panel's integer levels, per layer and channel.
+
+    Returns ``{"rear": (3, K), "front": (3, K), "white": (3,)}``: relative transmittances
+    (monotone envelopes normalised to their maximum; on-axis the TN response is monotone except
+    where the cell's first transmission maximum lies above the white voltage, as for blue in a
+    first-minimum cell), ``K = 2^bit_depth``, and the absolute on-axis white-white intensity of
+    the stack (both layers at their brightest level). The front layer's response is taken with
+    the rear layer at its brightest level.
+    """
+    K = 2 ** int(bit_depth)
+    c = tab.center
+    k0 = np.array([tab.k[c]])
+    out = {"rear": np.empty((3, K)), "front": np.empty((3, K)), "white": np.empty(3)}
+    for ch in range(3):
+        rear = tab.tile_curves("rear", ch, k0, k0, K)[0].astype(np.float64)      # (K, 4)
+        front = tab.tile_curves("front", ch, k0, k0, K)[0].astype(np.float64)
+        tr = rear[:, 0] + rear[:, 1]
+        rw = rear[int(np.argmax(tr))]
+        tf = dot4(front, rw)
+        out["white"][ch] = tf.max()
+        for name, t in (("rear", tr), ("front", tf)):
+            env = np.maximum.accumulate(t)
+            out[name][ch] = env / env[-1]
+    return out
+
+
+def drive_levels(masks, response) -> np.ndarray:
+    """Integer drive levels (int64, same shape as ``masks`` (..., 3)) whose on-axis response is
+    nearest to the mask transmittance, per channel (``response``: (3, K) monotone).
+
+    Uses :meth:`lfsim.calibration.DriveCalibration.drive_levels` through a 2^16-entry look-up
+    table of the mask value (exact up to 1/65535 in transmittance).
+    """
+    from ..calibration import DriveCalibration
+
+    K = response.shape[1]
+    bits = int(round(math.log2(K)))
+    grid = np.linspace(0.0, 1.0, 65536)
+    out = np.empty(masks.shape, dtype=np.int64)
+    for ch in range(3):
+        lut = DriveCalibration(response[ch], bits, "on-axis").drive_levels(grid).astype(np.int64)
+        q = np.rint(np.clip(masks[..., ch], 0.0, 1.0) * np.float32(65535)).astype(np.int64)
+        out[..., ch] = np.take(lut, q)
+    return out
+
+
+# --------------------------------------------------------------------------- simulate
+def simulate(masks, eyes, display: Display, *, model: str = DEFAULT_RUNG, params: StackParams | None = None,
+             progress=None) -> np.ndarray:
+    """Perceived views of the masks through the simulated dual-LCD stack.
+
+    Parameters
+    ----------
+    masks : lfsim.Masks or (front, rear)
+        ``(T, H, W, 3)`` float32 transmittances in [0, 1] for ``display``.
+    eyes : (N, 3) float
+        Eye or camera points, metres, display frame, z > 0 (anywhere in front of the display).
+    display : Display
+        Geometry; must match the masks.
+    model : {"ideal", "gamma", "tn", "prototype"}
+        Rung of the model ladder.
+    params : StackParams, optional
+        Element parameters (defaults: the prototype, ``docs/physics.md``).
+    progress : callable(str), optional
+        Called with a short message per view.
+
+    Returns
+    -------
+    (N, H, W, 3) float32
+        Time-averaged perceived views, 1 = both layers white on-axis.
+
+    References
+    ----------
+    Chen et al. 2014, §3.1 (image formation), §4.1 (stack), §4.2.3 (angle-dependent brightness).
+    """
+    if model not in RUNGS:
+        raise ValueError(f"unknown stack model {model!r}; choose one of {', '.join(RUNGS)}")
+    eyes = check_eyes(eyes)
+    front, rear = check_masks(masks, display)
+    params = StackParams() if params is None else params
+    if model == "ideal":
+        return _ideal(front, rear, display, eyes, masks)
+    if model == "gamma":
+        from .compensation import angular_gain, fit_angular_falloff
+
+        a, b = params.gamma_ab_deg or fit_angular_falloff(params.stack,
+                                                          falloff_exponent=params.backlight.falloff_exponent)
+        gain = angular_gain(display, eyes, a, b)                      # (N, H, W)
+        return (_ideal(front, rear, display, eyes, masks) * gain[..., None]).astype(np.float32)
+    return _polarized(front, rear, display, eyes, params, full=(model == "prototype"), progress=progress)
+
+
+def _ideal(front, rear, display, eyes, masks):
+    """The core's multiplicative model (``lfsim.reconstruct``: 0 on unconstrained rays)."""
+    from ..factorize import reconstruct
+
+    return np.asarray(reconstruct((front, rear), eyes, display), dtype=np.float32)
+
+
+def _tiles(display: Display, eye, z_layer: float, tile_px: int):
+    """Tile id map ``(H, W)`` int64 and the tile-centre directions ``(kx, ky)`` toward ``eye``."""
+    H, W = display.shape
+    nty, ntx = -(-H // tile_px), -(-W // tile_px)
+    rows = np.minimum((np.arange(nty) + 0.5) * tile_px, H) 
+    cols = np.minimum((np.arange(ntx) + 0.5) * tile_px, W)
+    x, y = display.to_metres(cols, rows)                               # tile centres, metres
+    X, Y = np.meshgrid(x, y)
+    d = np.stack([eye[0] - X, eye[1] - Y, np.full_like(X, eye[2] - z_layer)], -1)
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    tid = (np.arange(H) // tile_px)[:, None] * ntx + (np.arange(W) // tile_px)[None, :]
+    return tid, d[..., 0].ravel(), d[..., 1].ravel()
+
+
+def _gather_curve(curve, tid, level) -> np.ndarray:
+    """``curve[tid, level]`` for a ``(n, K, 4)`` float32 curve table: ``(..., 4)`` float32."""
+    K = curve.shape[1]
+    flat = curve.reshape(-1, 4).view(np.complex128)[:, 0]
+    return np.take(flat, tid * K + level).view(np.float32).reshape(level.shape + (4,))
+
+
+def _tracked_levels(tab: StackTables, front, rear, display: Display, point, tile_px: int, K: int):
+    """Drive levels from per-tile responses toward ``point`` (each normalised to its own white)."""
+    tid_f, fx, fy = _tiles(display, point, display.front_z, tile_px)
+    tid_g, gx, gy = _tiles(display, point, display.rear_z, tile_px)
+    lf = np.empty(front.shape, dtype=np.int64)
+    lg = np.empty(rear.shape, dtype=np.int64)
+    n = fx.size
+    base = (2.0 * np.arange(n))[:, None]                               # offsets make one sorted array
+    for ch in range(3):
+        rg = tab.tile_curves("rear", ch, gx, gy, K).astype(np.float64)    # (n, K, 4)
+        tg = rg[..., 0] + rg[..., 1]
+        rf = tab.tile_curves("front", ch, fx, fy, K).astype(np.float64)
+        # the front response with the rear at its brightest level seen along the same direction
+        rw = tab.tile_curves("rear", ch, fx, fy, K).astype(np.float64)
+        rw = rw[np.arange(n), np.argmax(rw[..., 0] + rw[..., 1], axis=1)]
+        tf = np.einsum("nkc,nc->nk", rf, rw)
+        for t_resp, masks, tid, out in ((tg, rear, tid_g, lg), (tf, front, tid_f, lf)):
+            env = np.maximum.accumulate(t_resp, axis=1)
+            env = env / env[:, -1:]
+            flat = (env + base).ravel()
+            q = np.clip(masks[..., ch], 0.0, 1.0).astype(np.float64) + 2.0 * tid[None]
+            hi = np.clip(np.searchsorted(flat, q, side="left"), 1, flat.size - 1)
+            lo = hi - 1
+            pick = np.where(np.abs(flat[lo] - q) <= np.abs(flat[hi] - q), lo, hi)
+            out[..., ch] = np.clip(pick - tid[None] * K, 0, K - 1)
+    return lf, lg
+
+
+def _polarized(front, rear, display, eyes, params: StackParams, *, full: bool, progress=None):
+    tab = stack_tables(params.stack)
+    K = 2 ** display.bit_depth
+    T = front.shape[0]
+    curves0 = on_axis_responses(tab, display.bit_depth)
+    i_ref = curves0["white"]                                           # (3,) white-white on-axis
+    bl = params.backlight if full else replace(params.backlight, nonuniformity=0.0)
+    dif = params.diffuser if (full and params.diffuser.enabled) else None
+    mis = params.misalignment if (full and not params.misalignment.is_identity) else None
+    tmp = params.temporal if (full and params.temporal.enabled) else None
+    gap = mis.gap_error_m if mis is not None else 0.0
+    zf, zg = display.front_z + 0.5 * gap, display.rear_z - 0.5 * gap
+    half = (0.5 * display.panel_size[0] * display.pitch_m, 0.5 * display.panel_size[1] * display.pitch_m)
+    if params.calibration == "on-axis":
+        lf = drive_levels(front, curves0["front"])
+        lg = drive_levels(rear, curves0["rear"])
+    elif params.calibration == "tracked":
+        point = np.mean(eyes, axis=0) if params.calibration_point_m is None else \
+            check_eyes(np.asarray(params.calibration_point_m).reshape(1, 3), name="calibration_point_m")[0]
+        lf, lg = _tracked_levels(tab, front, rear, display, point, params.tile_px, K)
+    else:
+        lf = np.rint(front * (K - 1)).astype(np.int64)
+        lg = np.rint(rear * (K - 1)).astype(np.int64)
+    out = np.zeros((eyes.shape[0],) + display.shape + (3,), dtype=np.float32)
+    sub_s = 1.0 / display.refresh_hz
+    if tmp is not None:
+        _, c1, c2 = tmp.relaxation_coefficients(sub_s)
+    if dif is not None:
+        from scipy.ndimage import gaussian_filter
+
+        sig_px = dif.sigma_m / display.pitch_m
+        dp = dif.depolarization
+    ts = params.tile_px
+    for i, e in enumerate(eyes):
+        if progress is not None:
+            progress(f"view {i + 1}/{eyes.shape[0]}")
+        if mis is not None:
+            uf, vf = layer_coords(display, e, zf, shift_m=mis.shift_m, rotation_deg=mis.rotation_deg)
+        else:
+            uf, vf = layer_coords(display, e, zf)
+        ug, vg = layer_coords(display, e, zg)
+        tid_f, tkx_f, tky_f = _tiles(display, e, display.front_z, ts)
+        tid_g, tkx_g, tky_g = _tiles(display, e, display.rear_z, ts)
+        kxg, kyg, xg, yg = texel_directions(display, e, display.rear_z)
+        light = bl.factor(xg, yg, kxg, kyg, half)[..., None] if bl.enabled else None   # (H, W, 1)
+        for ch in range(3):
+            cf = tab.tile_curves("front", ch, tkx_f, tky_f, K)
+            cg = tab.tile_curves("rear", ch, tkx_g, tky_g, K)
+            RF = np.stack([_gather_curve(cf, tid_f, lf[t, ..., ch]) for t in range(T)])   # (T, H, W, 4)
+            RG = np.stack([_gather_curve(cg, tid_g, lg[t, ..., ch]) for t in range(T)])
+            if light is not None:
+                RG *= light
+            if dif is not None:
+                # partial depolarization: ρ → (1 − δ) ρ + δ tr(ρ) I/2
+                tr = RG[..., 0] + RG[..., 1]
+                RG[..., 0] = (1 - dp) * RG[..., 0] + 0.5 * dp * tr
+                RG[..., 1] = (1 - dp) * RG[..., 1] + 0.5 * dp * tr
+                RG[..., 2:] *= (1 - dp)
+                if sig_px > 1e-3:
+                    RG = gaussian_filter(RG, sigma=(0, sig_px, sig_px, 0), mode="nearest", truncate=3.0)
+            acc = np.zeros(display.shape, dtype=np.float32)
+            # sub-pixel stripes: the channel's sub-pixel centre is (ch − 1)/3 px right of the pixel centre
+            off = (ch - 1) / 3.0 if (full and params.subpixel_stripes) else 0.0
+            ufc, ugc = uf - off, ug - off
+            if tmp is None:
+                for t in range(T):
+                    acc += dot4(bilinear(RF[t], ufc, vf), bilinear(RG[t], ugc, vg))
+            else:
+                DF = tmp.start_values(RF, sub_s) - RF
+                DG = tmp.start_values(RG, sub_s) - RG
+                for t in range(T):
+                    F, G = bilinear(RF[t], ufc, vf), bilinear(RG[t], ugc, vg)
+                    dF, dG = bilinear(DF[t], ufc, vf), bilinear(DG[t], ugc, vg)
+                    acc += dot4(F, G) + c1 * (dot4(F, dG) + dot4(dF, G)) + c2 * dot4(dF, dG)
+            out[i, ..., ch] = acc / (T * i_ref[ch])
+    return out
+
+
+# --------------------------------------------------------------------------- PSNR and the rung report
+def psnr_views(perceived, targets, beta, weights=None) -> np.ndarray:
+    """PSNR per view (dB, peak 1) of ``perceived / β`` against ``targets`` over constrained rays
+    (:func:`lfsim.metrics.psnr_per_view`); ``beta`` a float or broadcastable to (N, H, W)."""
+    from ..metrics import psnr_per_view
+
+    return np.asarray(psnr_per_view(perceived, targets, beta=beta, weights=weights), dtype=np.float64)
+
+
+def rung_report(masks, eyes, display: Display, *, targets=None, beta: float | None = None,
+                params: StackParams | None = None, rungs=RUNGS, reference: str = "prototype") -> dict:
+    """How much each rung changes the picture, so users can pick the cheapest accurate one.
+
+    For each rung: the wall time, PSNR of ``perceived/β`` against ``targets`` (if given), and
+    the PSNR of the rung against the ``reference`` rung (both divided by β; 'fidelity': how close
+    a cheaper rung gets to the most complete model). Only constrained rays count.
+
+    Returns
+    -------
+    dict ``{"rungs": {name: {"seconds", "psnr_target_db" (per view), "psnr_vs_reference_db"
+    (per view), "mean_brightness"}}, "reference": reference}``
+    """
+    eyes = check_eyes(eyes)
+    if beta is None:
+        beta = float(getattr(masks, "beta", 1.0))
+    w = constrained(display, eyes)
+    views = {}
+    rep = {}
+    for name in dict.fromkeys(list(rungs) + [reference]):
+        t0 = time.perf_counter()
+        views[name] = simulate(masks, eyes, display, model=name, params=params)
+        rep[name] = {"seconds": time.perf_counter() - t0,
+                     "mean_brightness": float(views[name][w].mean()) if w.any() else float("nan")}
+        if targets is not None:
+            rep[name]["psnr_target_db"] = psnr_views(views[name], targets, beta, w).tolist()
+    for name in rep:
+        rep[name]["psnr_vs_reference_db"] = psnr_views(views[name], views[reference] / beta, beta, w).tolist() \
+            if name != reference else None
+    return {"reference": reference, "beta": beta, "rungs": rep}

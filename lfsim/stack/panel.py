@@ -1,0 +1,302 @@
+"""The prototype's polarizer/cell arrangement and its tabulated response.
+
+Stack, back to front (paper §4.1): backlight | rear polarizer | rear TN cell | middle polarizer |
+diffuser | front TN cell | front (clear) polarizer. The front LCD's own rear polarizer was
+removed, so both cells share the middle polarizer; the polarizers alternate (crossed).
+Both cells are the same panel type mounted the same way (rubbing 45° → 135°, mid-plane director
+in the vertical plane: a TN monitor's vertical viewing asymmetry). The rear cell sees light
+polarized along its entrance director (e-mode), the front cell light polarized across it (o-mode);
+both are normally white.
+
+Separable response
+------------------
+Light leaving the middle polarizer is described by its 2×2 coherency matrix ρ (intensity
+tr ρ, unpolarized backlight of unit intensity in), and the front part by ``A = J_Fᴴ J_F``; the
+intensity reaching the eye is ``tr(A ρ) = A00 ρ00 + A11 ρ11 + 2 Re(A10 ρ01)``. Both factors are
+stored as 4-vectors (``rear = (ρ00, ρ11, Re ρ01, Im ρ01)``, ``front = (A00, A11, 2 Re A10,
+−2 Im A10)``) so that the intensity is their dot product: exact for finite extinction,
+off-axis leak and (partial) depolarization, and a per-ray cost of one 4-term dot product. They
+are expressed in the smooth transverse basis of the exit ray (:func:`lfsim.stack.jones.
+smooth_basis_rotation`) and tabulated over (drive code, kx, ky) for each colour channel's
+wavelength; the table is built once per stack and cached (in memory and as ``.npz`` under the
+cache folder: ``$LFSIM_CACHE_DIR`` or ``~/.cache/lfsim``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .jones import check_directions, smooth_basis_rotation
+from .polarizer import SheetPolarizer
+from .tn_cell import TNCell
+
+__all__ = ["LCDStack", "StackTables", "stack_tables", "cache_dir", "RGB_WAVELENGTHS_M", "dot4"]
+
+#: Dominant wavelengths of the R, G, B channels of an LED-backlit LCD, metres.
+RGB_WAVELENGTHS_M = (610e-9, 550e-9, 465e-9)
+
+_MEMO: dict[str, "StackTables"] = {}
+
+#: Bumped whenever the physics behind the tables changes (invalidates cached ``.npz`` files).
+TABLE_VERSION = 1
+
+
+def cache_dir() -> Path:
+    """Folder for cached response tables: ``$LFSIM_CACHE_DIR/stack`` or ``~/.cache/lfsim/stack``."""
+    base = os.environ.get("LFSIM_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "lfsim")
+    return Path(base) / "stack"
+
+
+def dot4(a, b):
+    """Intensity ``tr(A ρ)`` from the 4-vectors of :class:`StackTables` (last axis)."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2] + a[..., 3] * b[..., 3]
+
+
+@dataclass(frozen=True)
+class LCDStack:
+    """The dual-LCD optical stack (polarizers and cells) and its tabulation grid.
+
+    Parameters
+    ----------
+    rear_polarizer, middle_polarizer, front_polarizer : SheetPolarizer
+    rear_cell, front_cell : TNCell
+    wavelengths_m : (3,) float
+        Wavelength used for the R, G, B channels, metres.
+    levels : int
+        Drive codes tabulated (equally spaced in [0, 1]; 32–64).
+    grid : int
+        Direction-grid nodes per axis (odd, so that normal incidence is a node).
+    max_angle_deg : float
+        The grid covers air direction cosines ``|kx|, |ky| ≤ sin(max_angle_deg)``; rays beyond
+        are looked up at the grid edge.
+    """
+
+    rear_polarizer: SheetPolarizer = field(default_factory=lambda: SheetPolarizer(45.0))
+    rear_cell: TNCell = field(default_factory=TNCell)
+    middle_polarizer: SheetPolarizer = field(default_factory=lambda: SheetPolarizer(135.0))
+    front_cell: TNCell = field(default_factory=TNCell)
+    front_polarizer: SheetPolarizer = field(default_factory=lambda: SheetPolarizer(45.0))
+    wavelengths_m: tuple[float, float, float] = RGB_WAVELENGTHS_M
+    levels: int = 64
+    grid: int = 41
+    max_angle_deg: float = 80.0
+
+    def __post_init__(self):
+        if int(self.levels) != self.levels or not (2 <= self.levels <= 1024):
+            raise ValueError(f"LCDStack.levels must be an integer in [2, 1024], got {self.levels!r}")
+        if int(self.grid) != self.grid or self.grid < 3 or self.grid % 2 == 0:
+            raise ValueError(f"LCDStack.grid must be an odd integer >= 3, got {self.grid!r}")
+        if not (0 < self.max_angle_deg <= 85):
+            raise ValueError(f"LCDStack.max_angle_deg must be in (0, 85], got {self.max_angle_deg!r}")
+        if len(self.wavelengths_m) != 3:
+            raise ValueError(f"LCDStack.wavelengths_m needs 3 wavelengths (R, G, B), got {self.wavelengths_m!r}")
+        for lam in self.wavelengths_m:
+            if not (200e-9 < lam < 3e-6):
+                raise ValueError(f"LCDStack.wavelengths_m: {lam!r} m is not an optical wavelength")
+
+    @classmethod
+    def ideal(cls, **kw) -> "LCDStack":
+        """The same stack with ideal (lossless, perfect) polarizers."""
+        return cls(rear_polarizer=SheetPolarizer.ideal(45.0), middle_polarizer=SheetPolarizer.ideal(135.0),
+                   front_polarizer=SheetPolarizer.ideal(45.0), **kw)
+
+    def key(self) -> str:
+        """Content hash of every parameter (cache key)."""
+        return hashlib.sha1(f"v{TABLE_VERSION}:{asdict(self)!r}".encode()).hexdigest()[:16]
+
+    # ----------------------------------------------------------------- direct evaluation
+    def codes(self) -> np.ndarray:
+        return np.linspace(0.0, 1.0, self.levels)
+
+    def evaluate(self, codes, kx, ky, *, profiles=None):
+        """Rear and front 4-vectors for every (code, direction, channel), computed directly.
+
+        Parameters
+        ----------
+        codes : (L,) float
+            Drive codes in [0, 1] (1 = white).
+        kx, ky : (D,) float
+            Air direction cosines.
+        profiles : optional (rear_profiles, front_profiles)
+            Precomputed director profiles for ``codes``.
+
+        Returns
+        -------
+        rear, front : (3, L, D, 4) float64
+        """
+        codes = np.atleast_1d(np.asarray(codes, dtype=np.float64))
+        if np.any(codes < 0) or np.any(codes > 1):
+            raise ValueError("drive codes must lie in [0, 1]")
+        kx, ky = check_directions(np.atleast_1d(kx), np.atleast_1d(ky))
+        lam = np.asarray(self.wavelengths_m, dtype=np.float64)
+        if profiles is None:
+            pr = self.rear_cell.director(self.rear_cell.voltage(codes))
+            pf = pr if self.front_cell == self.rear_cell else self.front_cell.director(self.front_cell.voltage(codes))
+        else:
+            pr, pf = profiles
+        Jr = self.rear_cell.jones(pr, kx, ky, lam)                          # (L, D, Λ, 2, 2)
+        Jf = Jr if pf is pr else self.front_cell.jones(pf, kx, ky, lam)
+        P1 = self.rear_polarizer.jones(kx, ky)[None, :, None]               # (1, D, 1, 2, 2)
+        P2 = self.middle_polarizer.jones(kx, ky)[None, :, None]
+        P3 = self.front_polarizer.jones(kx, ky)[None, :, None]
+        Q = smooth_basis_rotation(kx, ky)[None, :, None].astype(np.complex128)
+        Qt = np.swapaxes(Q, -1, -2)
+        JG = Qt @ (P2 @ Jr @ P1)                                            # rear part, smooth out-basis
+        rho = 0.5 * JG @ np.conj(np.swapaxes(JG, -1, -2))                   # unpolarized input, I = 1
+        JF = P3 @ Jf @ Q                                                    # front part, smooth in-basis
+        A = np.conj(np.swapaxes(JF, -1, -2)) @ JF
+        rear = np.stack([rho[..., 0, 0].real, rho[..., 1, 1].real, rho[..., 0, 1].real, rho[..., 0, 1].imag], -1)
+        front = np.stack([A[..., 0, 0].real, A[..., 1, 1].real, 2 * A[..., 1, 0].real, -2 * A[..., 1, 0].imag], -1)
+        return np.moveaxis(rear, 2, 0), np.moveaxis(front, 2, 0)           # (Λ, L, D, 4)
+
+    def single_panel(self, codes, kx, ky) -> np.ndarray:
+        """Transmittance of the rear LCD on its own (rear pol | cell | middle pol), (3, L, D).
+
+        Relative to the unpolarized backlight (an ideal pair of polarizers passes 1/2).
+        """
+        rear, _ = self.evaluate(codes, kx, ky)
+        return rear[..., 0] + rear[..., 1]
+
+
+@dataclass(frozen=True)
+class StackTables:
+    """Response tables of an :class:`LCDStack` over (code, ky, kx).
+
+    Attributes
+    ----------
+    codes : (L,) float64
+        Tabulated drive codes (0 = black drive, 1 = white).
+    k : (G,) float64
+        Direction-cosine grid, the same for kx and ky.
+    rear, front : (3, L, G, G, 4) float32
+        4-vectors (see module docstring) per channel, code, ky index, kx index.
+    """
+
+    codes: np.ndarray
+    k: np.ndarray
+    rear: np.ndarray
+    front: np.ndarray
+
+    @property
+    def center(self) -> int:
+        return self.k.size // 2
+
+    def on_axis(self):
+        """``(rear, front)`` 4-vectors at normal incidence, ``(3, L, 4)`` float64."""
+        c = self.center
+        return self.rear[:, :, c, c].astype(np.float64), self.front[:, :, c, c].astype(np.float64)
+
+    def direction_taps(self, kx, ky):
+        """Bilinear taps on the direction grid: ``(idx, w)`` each ``(..., 4)`` (flat ky·G + kx)."""
+        g = self.k.size
+        step = self.k[1] - self.k[0]
+
+        def axis(kk):
+            x = np.clip((np.asarray(kk, dtype=np.float64) - self.k[0]) / step, 0.0, g - 1.0)
+            i0 = np.minimum(np.floor(x).astype(np.int64), g - 2)
+            return i0, (x - i0).astype(np.float32)
+
+        ix, fx = axis(kx)
+        iy, fy = axis(ky)
+        idx = np.stack([iy * g + ix, iy * g + ix + 1, (iy + 1) * g + ix, (iy + 1) * g + ix + 1], axis=-1)
+        w = np.stack([(1 - fy) * (1 - fx), (1 - fy) * fx, fy * (1 - fx), fy * fx], axis=-1)
+        return idx, w
+
+    def lookup(self, which: str, channel: int, codes, taps) -> np.ndarray:
+        """Trilinear look-up of the ``which`` ('rear' | 'front') table: ``(..., 4)`` float32.
+
+        Parameters
+        ----------
+        codes : (...) float
+            Drive codes in [0, 1].
+        taps : (idx, w)
+            From :meth:`direction_taps` for the same ``(...)`` shape.
+        """
+        tab = getattr(self, which)[channel]                                 # (L, G, G, 4)
+        L = tab.shape[0]
+        gg = tab.shape[1] * tab.shape[2]
+        flat = tab.reshape(L * gg, 4)
+        x = np.clip(np.asarray(codes, dtype=np.float32), 0.0, 1.0) * (L - 1)
+        l0 = np.minimum(x.astype(np.int64), L - 2)
+        f = (x - l0)[..., None]
+        idx, w = taps
+        out = np.zeros(x.shape + (4,), dtype=np.float32)
+        base0 = l0 * gg
+        for q in range(4):
+            i = base0 + idx[..., q]
+            v = flat[i] * (1.0 - f) + flat[i + gg] * f
+            out += w[..., q, None] * v
+        return out
+
+
+    def tile_curves(self, which: str, channel: int, kx, ky, levels: int) -> np.ndarray:
+        """Response vs integer drive level toward given directions, ``(n, levels, 4)`` float32.
+
+        The table is interpolated bilinearly in direction and linearly in code at the ``levels``
+        equally spaced codes ``k / (levels − 1)`` (the panel's integer drive levels).
+
+        Parameters
+        ----------
+        kx, ky : (n,) float
+            Air direction cosines (one per screen tile).
+        """
+        tab = getattr(self, which)[channel]                                 # (L, G, G, 4)
+        L = tab.shape[0]
+        flat = tab.reshape(L, -1, 4)
+        idx, w = self.direction_taps(np.asarray(kx), np.asarray(ky))        # (n, 4)
+        dirv = np.zeros((L, idx.shape[0], 4), dtype=np.float32)
+        for q in range(4):
+            dirv += w[None, :, q, None] * flat[:, idx[:, q], :]
+        x = np.linspace(0.0, L - 1.0, int(levels))
+        l0 = np.minimum(np.floor(x).astype(np.int64), L - 2)
+        f = (x - l0).astype(np.float32)[:, None, None]
+        curve = dirv[l0] * (1 - f) + dirv[l0 + 1] * f                       # (levels, n, 4)
+        return np.ascontiguousarray(curve.transpose(1, 0, 2))
+
+
+def stack_tables(stack: LCDStack | None = None, *, use_disk_cache: bool = True) -> StackTables:
+    """Tabulate (or load from cache) the response of ``stack`` over drive code and direction."""
+    stack = LCDStack() if stack is None else stack
+    key = stack.key()
+    if key in _MEMO:
+        return _MEMO[key]
+    path = cache_dir() / f"tables-{key}.npz"
+    if use_disk_cache and path.exists():
+        try:
+            with np.load(path) as z:
+                tab = StackTables(z["codes"], z["k"], z["rear"], z["front"])
+            _MEMO[key] = tab
+            return tab
+        except (OSError, KeyError, ValueError):
+            pass                                                            # rebuild a damaged cache file
+    codes = stack.codes()
+    s = math.sin(math.radians(stack.max_angle_deg))
+    k = np.linspace(-s, s, stack.grid)
+    KX, KY = np.meshgrid(k, k)                                              # (G, G): [ky index, kx index]
+    kxf, kyf = KX.ravel(), KY.ravel()
+    inside = kxf ** 2 + kyf ** 2 <= s * s
+    # rays outside the disk |k| <= s are evaluated at the disk edge (same azimuth)
+    r = np.sqrt(kxf ** 2 + kyf ** 2)
+    scale = np.where(inside, 1.0, s / np.maximum(r, 1e-12))
+    pr = stack.rear_cell.director(stack.rear_cell.voltage(codes))
+    pf = pr if stack.front_cell == stack.rear_cell else stack.front_cell.director(stack.front_cell.voltage(codes))
+    rear, front = stack.evaluate(codes, kxf * scale, kyf * scale, profiles=(pr, pf))
+    G = stack.grid
+    tab = StackTables(codes, k, rear.reshape(3, codes.size, G, G, 4).astype(np.float32),
+                      front.reshape(3, codes.size, G, G, 4).astype(np.float32))
+    _MEMO[key] = tab
+    if use_disk_cache:
+        from .._files import atomic_path
+
+        try:
+            with atomic_path(path) as tmp:
+                np.savez(tmp, codes=tab.codes, k=tab.k, rear=tab.rear, front=tab.front)
+        except OSError:
+            pass
+    return tab

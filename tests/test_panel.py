@@ -1,0 +1,109 @@
+"""Panel characterization data and figures, and ``lfsim panel``."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from lfsim.stack import LCDStack
+from lfsim.stack.characterize import (conoscope, effective_gamma, fit_panel_falloff, gamma_drive_codes,
+                                      grey_levels_vs_angle, panel_view)
+from lfsim.stack.characterize import test_card as make_card
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _cache(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("LFSIM_CACHE_DIR", str(tmp_path_factory.mktemp("lfsim-cache")))
+    yield
+    mp.undo()
+
+
+@pytest.fixture(scope="module")
+def stack():
+    return LCDStack(levels=24, grid=21)
+
+
+def test_conoscope_contrast_and_symmetry(stack):
+    c = conoscope(stack, n_theta=9, n_azimuth=25)
+    assert c["contrast"][0, 0] >= 500                        # on-axis, P = 99.95 %
+    np.testing.assert_allclose(c["contrast"][:, 0], c["contrast"][0, 0], rtol=1e-6)   # θ = 0 for every azimuth
+    # left–right mirror: azimuth ψ ↔ 180° − ψ
+    psi = c["azimuth_deg"]
+    i30, i150 = int(np.argmin(abs(psi - 30))), int(np.argmin(abs(psi - 150)))
+    np.testing.assert_allclose(c["contrast"][i30], c["contrast"][i150], rtol=1e-3)
+    assert np.all(c["white"] <= 0.5 + 1e-9) and np.all(c["black"] >= 0)
+
+
+def test_grey_levels_and_effective_gamma(stack):
+    g = grey_levels_vs_angle(stack, levels=9, angles_deg=np.linspace(-60, 60, 13))
+    mid = 6                                                   # 0°
+    np.testing.assert_allclose(g["horizontal"][1:, mid], g["grey"][1:] ** 2.2, atol=0.01)
+    np.testing.assert_allclose(g["horizontal"], g["horizontal"][:, ::-1], rtol=1e-3, atol=1e-6)
+    gam = effective_gamma(g)
+    assert gam["horizontal"][mid] == pytest.approx(2.2, abs=0.1)
+    assert np.all(np.isfinite(gam["vertical"]))
+    assert abs(gam["vertical"][0] - gam["vertical"][-1]) > 0.3      # up and down differ
+
+
+def test_gamma_drive_codes_monotone(stack):
+    g, codes = gamma_drive_codes(stack, 5)
+    assert np.all(np.diff(codes) > 0) and codes[-1] <= 1.0
+
+
+def test_panel_view_correction_flattens_horizontal_brightness(stack):
+    from lfsim.geometry import Display
+
+    disp = Display(width=48, height=27, pitch_m=0.0311e-2 * 40, spacing_m=0.033)
+    img = np.full(disp.shape + (3,), 0.5, np.float32)
+    on = panel_view(img, disp, [[0.0, 0.0, 0.75]], stack)
+    assert on[13, 24, 1] == pytest.approx(0.5, abs=0.01)
+    a, b = fit_panel_falloff(stack)
+    # a horizontal strip seen from the side: the paper's correction evens out the brightness
+    strip = Display(width=48, height=3, pitch_m=0.0311e-2 * 40, spacing_m=0.033)
+    for val in (0.5, 0.9):
+        img = np.full(strip.shape + (3,), val, np.float32)
+        eye = [[0.45, 0.0, 0.5]]
+        off = panel_view(img, strip, eye, stack)[..., 1]
+        cor = panel_view(img, strip, eye, stack, correction=(a, b))[..., 1]
+        assert np.std(cor) / np.mean(cor) < 0.6 * np.std(off) / np.mean(off)
+    with pytest.raises(ValueError, match="expected"):
+        panel_view(img[:1], disp, eye, stack)
+
+
+def test_card_shape_and_range():
+    img = make_card(30, 40)
+    assert img.shape == (30, 40, 3) and img.dtype == np.float32
+    assert img.min() >= 0 and img.max() <= 1
+
+
+def test_plots_return_figures(stack):
+    from lfsim.plotting.panel import plot_conoscope, plot_effective_gamma, plot_fig5, plot_grey_levels
+
+    c = conoscope(stack, n_theta=5, n_azimuth=13)
+    fig, axes = plot_conoscope(c)
+    assert len(axes) == 3
+    g = grey_levels_vs_angle(stack, levels=5, angles_deg=np.linspace(-40, 40, 5))
+    fig, axes = plot_grey_levels(g)
+    assert len(axes[0].lines) == 5
+    fig, ax = plot_effective_gamma(effective_gamma(g))
+    assert len(ax.lines) == 3
+    img = np.random.default_rng(0).uniform(0, 1, (8, 10, 3))
+    fig, axes = plot_fig5(img, img * 0.5, img * 0.8)
+    assert len(axes) == 3
+
+
+def test_panel_cli_writes_figures_and_json(tmp_path):
+    from lfsim.cli import main
+
+    assert main(["panel", "--out", str(tmp_path), "--quick"]) == 0
+    for stem in ("conoscope", "grey_levels", "effective_gamma", "fig5"):
+        assert (tmp_path / f"{stem}.png").stat().st_size > 1000
+        assert (tmp_path / f"{stem}.svg").exists()
+    d = json.loads((tmp_path / "panel.json").read_text())
+    assert d["on_axis_contrast"] > 500
+    assert len(d["grey_levels"]["vertical"]) == 9
+    assert d["contrast_at_30deg"]["up"] != pytest.approx(d["contrast_at_30deg"]["down"], rel=0.2)
+    assert any(d["on_axis_calibration_residual"]["inverted"])
+    assert main(["panel", "--out", str(tmp_path), "--quick", "--efficiency", "1.5"]) == 2

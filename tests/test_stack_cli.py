@@ -1,0 +1,56 @@
+"""``lfsim simulate``: eyes from the command line or from target views, metrics JSON."""
+
+import json
+
+import numpy as np
+import pytest
+
+import lfsim
+from lfsim.cli import main
+
+
+@pytest.fixture
+def files(tmp_path, rng, small_display, two_eyes):
+    T = 2
+    H, W = small_display.shape
+    front = rng.uniform(0, 1, (T, H, W, 3)).astype(np.float32)
+    rear = rng.uniform(0, 1, (T, H, W, 3)).astype(np.float32)
+    masks = lfsim.Masks(front=front, rear=rear, display=small_display, eyes=two_eyes, beta=0.5)
+    mpath = lfsim.save_masks(tmp_path / "masks.exr", masks)
+    targets = lfsim.reconstruct(masks, two_eyes, small_display) / 0.5
+    vpath = lfsim.save_views(tmp_path / "targets.exr", np.clip(targets, 0, None), two_eyes, small_display)
+    return tmp_path, mpath, vpath, masks
+
+
+def test_simulate_at_target_eyes_ideal_is_perfect(files):
+    tmp, mpath, vpath, masks = files
+    out, met = tmp / "seen.exr", tmp / "m.json"
+    assert main(["simulate", str(mpath), "--model", "ideal", "--target", str(vpath), "--out", str(out),
+                 "--metrics", str(met), "-q"]) == 0
+    views, eyes, disp = lfsim.load_views(out)
+    np.testing.assert_allclose(eyes, masks.eyes)
+    d = json.loads(met.read_text())
+    keys = [k for k in d if "psnr" in k]
+    assert keys and all(len(d[k]) == 2 if isinstance(d[k], list) else True for k in keys)
+    assert all(float(v) > 60 for v in d["psnr_db_per_view"])         # ideal rung = the targets
+
+
+def test_simulate_tn_with_viewer_and_camera(files):
+    tmp, mpath, vpath, masks = files
+    out = tmp / "seen_tn.exr"
+    assert main(["simulate", str(mpath), "--viewer-cm", "0,0,75", "--model", "tn", "--out", str(out), "-q"]) == 0
+    views, eyes, _ = lfsim.load_views(out)
+    assert views.shape == (2,) + masks.display.shape + (3,)
+    assert main(["simulate", str(mpath), "--camera-cm", "10,-5,60", "--model", "gamma", "--out", str(out), "-q"]) == 0
+    views, eyes, _ = lfsim.load_views(out)
+    np.testing.assert_allclose(eyes, [[0.1, -0.05, 0.6]])
+
+
+def test_simulate_rejects_bad_input(files, capsys):
+    tmp, mpath, vpath, masks = files
+    out = str(tmp / "x.exr")
+    assert main(["simulate", str(mpath), "--camera-cm", "0,0,-20", "--out", out]) == 2
+    assert "z" in capsys.readouterr().err
+    assert main(["simulate", str(mpath), "--eye-cm", "1,2", "--out", out]) == 2
+    assert main(["simulate", str(mpath), "--out", out]) == 2
+    assert main(["simulate", str(mpath), "--eye-cm", "0,0,80", "--target", str(vpath), "--out", out]) == 2
