@@ -41,6 +41,7 @@ _API = {
     "FactorizeResult": "factorize",
     "METHODS": "factorize",
     "reconstruct": "factorize",
+    "compare_methods": "factorize",
     # metrics
     "psnr": "metrics",
     "mse": "metrics",

@@ -122,10 +122,24 @@ class Display:
         width, height : int
             Window size in pixels.
         offset : (col, row) int, optional
-            Top-left pixel of the window *within this display*; default: centred.
+            Top-left pixel of the window *within this display*; default: centred (rounded
+            down to whole pixels).
+
+        Returns
+        -------
+        Display
+            Same pitch, spacing, refresh rate and bit depth; ``center_m`` is the window centre
+            in the display frame (metres), ``window_offset`` its top-left pixel in the physical
+            panel (nested crops compose), ``panel_size`` unchanged.
+
+        Raises
+        ------
+        ValueError
+            If the window does not fit inside this display.
 
         Downsampling instead of cropping would shrink the inter-layer parallax in pixels and
-        change the problem (DESIGN.md §2), so lfsim only crops.
+        change the problem (DESIGN.md §2), so lfsim only crops. Call with keywords as
+        ``display.crop(width=960, height=540, offset=(480, 270))``.
         """
         if width < 1 or height < 1 or width > self.width or height > self.height:
             raise ValueError(f"crop {width}x{height} does not fit in the {self.width}x{self.height} display")
@@ -176,13 +190,18 @@ class Display:
         return np.stack([xx, yy, np.zeros_like(xx)], axis=-1)
 
     def to_pixel(self, x, y):
-        """Display-frame (x, y) metres → continuous pixel coordinates (u, v) of this window."""
+        """Display-frame (x, y) metres → continuous pixel coordinates (u, v) of this window.
+
+        ``x, y`` : array_like float, metres (any matching shapes) → ``u, v`` : float64 arrays of
+        the same shape, pixels; pixel ``(row, col)`` covers ``[col, col+1) × [row, row+1)``.
+        """
         u = (np.asarray(x, dtype=np.float64) - self.center_m[0]) / self.pitch_m + self.width / 2
         v = -(np.asarray(y, dtype=np.float64) - self.center_m[1]) / self.pitch_m + self.height / 2
         return u, v
 
     def to_metres(self, u, v):
-        """Continuous pixel coordinates (u, v) → display-frame (x, y) metres."""
+        """Continuous pixel coordinates (u, v) → display-frame (x, y) metres (inverse of
+        :meth:`to_pixel`; float64 arrays of the input shape)."""
         x = self.center_m[0] + (np.asarray(u, dtype=np.float64) - self.width / 2) * self.pitch_m
         y = self.center_m[1] - (np.asarray(v, dtype=np.float64) - self.height / 2) * self.pitch_m
         return x, y
@@ -266,6 +285,20 @@ def eyes_from_head(head, ipd_m: float = DEFAULT_IPD_M, *, yaw_deg: float = 0.0) 
 
     The eyes lie ``±ipd/2`` along the head's right axis, which is the display x axis rotated by
     ``yaw_deg`` about y (positive yaw turns the head toward +x).
+
+    Parameters
+    ----------
+    head : (3,) float
+        Midpoint between the eyes, metres, display frame.
+    ipd_m : float
+        Interpupillary distance, metres (default :data:`DEFAULT_IPD_M` = 6.5 cm).
+    yaw_deg : float
+        Head yaw about the vertical axis, degrees.
+
+    Returns
+    -------
+    (2, 3) float64
+        Left eye, right eye (metres); ValueError if either is at or behind the display plane.
     """
     h = np.asarray(head, dtype=np.float64).reshape(3)
     if ipd_m <= 0 or not math.isfinite(ipd_m):
@@ -276,7 +309,7 @@ def eyes_from_head(head, ipd_m: float = DEFAULT_IPD_M, *, yaw_deg: float = 0.0) 
 
 
 def cone_points(eye, radius_m: float, n: int = 5) -> np.ndarray:
-    """``n`` points sampling a view cone of radius ``radius_m`` around one eye, ``(n, 3)``.
+    """``n`` points sampling a view cone of radius ``radius_m`` (metres) around one eye, ``(n, 3)`` metres.
 
     The first point is the eye itself; the others lie on a circle of that radius in the plane
     parallel to the display (paper §3.3: 'constraints for rays shooting from more points

@@ -241,6 +241,20 @@ def test_flat_image_on_front_plane_rank1(small_display):
     assert lfsim.psnr(exact, views, beta=beta, weights=w) > 80.0
 
 
+def test_flat_image_on_reference_plane_is_not_rank1(small_display):
+    """The contrast case of the test above (issue 2): the same image on the reference plane z = 0
+    seen by several eyes is not a product F·G, so rank 1 stays well below 45 dB."""
+    H, W = small_display.shape
+    eyes = np.array([[-0.0325, 0.0, 0.75], [0.0325, 0.0, 0.75], [0.1, 0.05, 0.6]])
+    img = np.random.default_rng(7).uniform(0.1, 0.9, (H, W, 3))
+    plane = TexturedPlane(z_m=0.0, center_m=small_display.center_m, size_m=(np.inf, np.inf),
+                          texture=img, texel_m=small_display.pitch_m)
+    views = raycast_planes([plane], eyes, small_display)
+    res = factorize(views, eyes, small_display, rank=1, beta=0.9, iterations=200)
+    w = lfsim.tracked_weights(eyes, small_display)
+    assert lfsim.psnr(reconstruct(res.masks, eyes), views, beta=0.9, weights=w) < 35.0
+
+
 # --------------------------------------------------------------------------- methods
 def test_paper_shader_runs_and_differs(small_display, two_eyes, views2):
     ex = factorize(views2, two_eyes, small_display, rank=3, beta=0.25, iterations=15, seed=1)
@@ -347,78 +361,156 @@ def test_cuda_matches_llvm(small_display, two_eyes, views2):
 
 
 # --------------------------------------------------------------------------- paper shader vs numpy
-def _shader_numpy(views, eyes, display, F, G, beta, iterations):
-    """Independent numpy transcription of the appendix shader (scipy.ndimage bilinear sampling).
+def _shader_glsl_numpy(views, eyes, display, F, G, beta, iterations):
+    """Literal numpy transcription of the appendix GLSL shader, in the shader's own units.
 
-    Index space: texel k's centre is at index k; mapView2LayerF/G(p) = p ∓ s·(p − u_e) with
-    s = (d/2)/e_z and u_e the eye in pixel coordinates (per axis, rows measured downward).
+    The shader's pixel grid has gl_FragCoord's lower-left origin, so its y index runs up (lfsim
+    row r is index H − 1 − r); positions are in cm, the eye relative to the window centre
+    (``NMFSize/2``), ``hbarrierSep`` is read as ``halfLayerSpacing``; ``texture(T, (m + 0.5) /
+    NMFSize)`` with linear filtering is bilinear interpolation at texel index position m
+    (scipy.ndimage ``map_coordinates(order=1)``). Rays with a tap outside the window are dropped
+    as lfsim documents; everything else is the shader's arithmetic, gain/ungain included.
     """
     from scipy.ndimage import map_coordinates
 
     T = F.shape[0]
     H, W = display.shape
-    F, G = F.astype(np.float64).copy(), G.astype(np.float64).copy()
-    gain = T * beta
+    flip = lambda a: np.ascontiguousarray(a[:, ::-1])          # noqa: E731  rows ↔ shader y index
+    F, G, src_img = flip(F.astype(np.float64)), flip(G.astype(np.float64)), flip(np.asarray(views, np.float64))
+    gainMul = T * beta
+    gain = lambda c: c * gainMul                                # noqa: E731
+    ungain = lambda c: c / gainMul                              # noqa: E731
+    halfLayerSpacing = display.spacing_m * 100 / 2               # cm
+    hbarrierSep = halfLayerSpacing
+    pixelPitch = display.pitch_m * 100
+    NMF = np.array([W, H], dtype=np.float64)
+    Py, Px = np.mgrid[0:H, 0:W].astype(np.float64)              # integer fragment index (y up)
+    epos = [np.array([(e[0] - display.center_m[0]) * 100, (e[1] - display.center_m[1]) * 100, e[2] * 100])
+            for e in eyes]
 
-    def samp(img, yy, xx):                               # img (H, W) at index positions
-        return map_coordinates(img, [yy, xx], order=1, mode="nearest", prefilter=False)
+    def off(p, e):                                               # p − NMFSize/2 − epos.xy/pixelPitch
+        return p[0] - NMF[0] / 2 - e[0] / pixelPitch, p[1] - NMF[1] / 2 - e[1] / pixelPitch
 
-    def inside(yy, xx):
-        return (yy >= 0) & (yy <= H - 1) & (xx >= 0) & (xx <= W - 1)
+    def mapView2LayerF(p, e):
+        ox, oy = off(p, e)
+        return p[0] - halfLayerSpacing * ox / e[2], p[1] - halfLayerSpacing * oy / e[2]
 
-    geo = []
-    for e in eyes:
-        s = display.front_z / e[2]
-        ue, ve = display.to_pixel(e[0], e[1])
-        geo.append((s, ue, ve))
-    P_r, P_c = np.mgrid[0:H, 0:W].astype(np.float64)
+    def mapView2LayerG(p, e):
+        ox, oy = off(p, e)
+        return p[0] + halfLayerSpacing * ox / e[2], p[1] + halfLayerSpacing * oy / e[2]
 
-    def rec_images():
-        out, masks = [], []
-        for s, ue, ve in geo:
-            fy, fx = P_r - s * (P_r - ve), P_c - s * (P_c - ue)
-            gy, gx = P_r + s * (P_r - ve), P_c + s * (P_c - ue)
-            m = inside(fy, fx) & inside(gy, gx)
-            r = np.zeros((H, W, 3))
-            for t in range(T):
+    def mapLayerF2View(p, e):
+        ox, oy = off(p, e)
+        return p[0] + halfLayerSpacing * ox / (e[2] - hbarrierSep), p[1] + halfLayerSpacing * oy / (e[2] - hbarrierSep)
+
+    def mapLayerG2LayerF(p, e):                                  # called with a front position: → rear
+        ox, oy = off(p, e)
+        d = e[2] - hbarrierSep
+        return p[0] + 2 * halfLayerSpacing * ox / d, p[1] + 2 * halfLayerSpacing * oy / d
+
+    def mapLayerG2View(p, e):
+        ox, oy = off(p, e)
+        return p[0] - halfLayerSpacing * ox / (e[2] + hbarrierSep), p[1] - halfLayerSpacing * oy / (e[2] + hbarrierSep)
+
+    def mapLayerF2LayerG(p, e):                                  # called with a rear position: → front
+        ox, oy = off(p, e)
+        d = e[2] + hbarrierSep
+        return p[0] - 2 * halfLayerSpacing * ox / d, p[1] - 2 * halfLayerSpacing * oy / d
+
+    def texture(img, m):                                         # img (H, W) at index position m = (x, y)
+        return map_coordinates(img, [m[1], m[0]], order=1, mode="nearest", prefilter=False)
+
+    def inside(m):
+        return (m[0] >= 0) & (m[0] <= W - 1) & (m[1] >= 0) & (m[1] <= H - 1)
+
+    pos = (Px, Py)
+    masks = [inside(mapView2LayerF(pos, e)) & inside(mapView2LayerG(pos, e)) for e in epos]
+
+    def update_F_Times_G():
+        rec = []
+        for i, e in enumerate(epos):
+            fpos, gpos = mapView2LayerF(pos, e), mapView2LayerG(pos, e)
+            col = np.zeros((H, W, 3))
+            for j in range(T):
                 for c in range(3):
-                    r[..., c] += samp(F[t, ..., c], fy, fx) * samp(G[t, ..., c], gy, gx)
-            out.append(r * m[..., None])
-            masks.append(m)
-        return out, masks
+                    col[..., c] += texture(F[j, ..., c], fpos) * texture(G[j, ..., c], gpos)
+            rec.append(ungain(col) * masks[i][..., None])
+        return rec
 
-    def update(X, O, sign):
-        rec, masks = rec_images()
-        S = np.zeros_like(X)
-        Tt = np.zeros_like(X)
-        for i, (s, ue, ve) in enumerate(geo):
-            a = 1 - sign * s                              # this layer: k = p − sign·s·(p − u_e)
-            py, px = (P_r - sign * s * ve) / a, (P_c - sign * s * ue) / a
-            oy, ox = py + sign * s * (py - ve), px + sign * s * (px - ue)
-            valid = inside(py, px) & inside(oy, ox)
-            src = views[i] * masks[i][..., None] * gain
-            for t in range(T):
+    def update_layer(prev, other, to_view, to_other):
+        rec = update_F_Times_G()
+        out = np.empty_like(prev)
+        for r in range(T):
+            s = np.zeros((H, W, 3))
+            t = np.zeros((H, W, 3))
+            for i, e in enumerate(epos):
+                ppos1, ppos2 = to_other(pos, e), to_view(pos, e)
+                valid = inside(ppos1) & inside(ppos2)
                 for c in range(3):
-                    o = samp(O[t, ..., c], oy, ox) * valid
-                    S[t, ..., c] += o * samp(src[..., c], py, px)
-                    Tt[t, ..., c] += o * samp(rec[i][..., c], py, px)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            new = np.where(Tt > 0, X * S / Tt, X)
-        return np.minimum(new, 1.0)
+                    col = texture(other[r, ..., c], ppos1) * valid
+                    s[..., c] += col * gain(texture(src_img[i, ..., c] * masks[i], ppos2))
+                    t[..., c] += col * gain(texture(rec[i][..., c], ppos2))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                out[r] = np.minimum(1.0, np.where(t > 0, prev[r] * s / t, prev[r]))
+        return out
 
     for _ in range(iterations):
-        F = update(F, G, +1)
-        G = update(G, F, -1)
-    return F, G
+        F = update_layer(F, G, mapLayerF2View, mapLayerG2LayerF)       # update_Layer_F
+        G = update_layer(G, F, mapLayerG2View, mapLayerF2LayerG)       # update_Layer_G
+    return flip(F), flip(G)
 
 
-def test_paper_shader_matches_numpy_transcription(rng):
-    d = lfsim.Display.prototype().crop(40, 30)
+def test_paper_shader_matches_literal_glsl_transcription(rng):
+    """An off-centre crop and off-axis eyes at different distances, so that every offset of
+    the shader (pixel index vs centre, y index up, window centre) matters."""
+    d = lfsim.Display.prototype().crop(40, 30, offset=(300, 200))
     eyes = np.array([[-0.04, 0.01, 0.6], [0.05, -0.02, 0.7]])
     views = planes_views(eyes, d, seed=8)
     F0 = rng.uniform(0.2, 1, (2, 30, 40, 3)).astype(np.float32)
     G0 = rng.uniform(0.2, 1, (2, 30, 40, 3)).astype(np.float32)
     res = factorize(views, eyes, d, rank=2, beta=0.3, iterations=2, method="paper-shader", init=(F0, G0))
-    F, G = _shader_numpy(views.astype(np.float64), eyes, d, F0, G0, 0.3, 2)
+    F, G = _shader_glsl_numpy(views, eyes, d, F0, G0, 0.3, 2)
     np.testing.assert_allclose(res.masks.front, F, atol=1e-4, rtol=1e-4)
     np.testing.assert_allclose(res.masks.rear, G, atol=1e-4, rtol=1e-4)
+
+
+def test_shader_inverse_maps_are_exact_inverses():
+    """With hbarrierSep = halfLayerSpacing the shader's mapLayer*2View undo mapView2Layer*
+    (the reading lfsim implements), and mapLayerG2LayerF / mapLayerF2LayerG connect the layers
+    along the same ray; a different hbarrierSep would not."""
+    hs, ez, c = 1.65, 75.0, 12.3                     # cm, cm, eye offset (pixel units incl. centre)
+    p = np.linspace(-500, 500, 11)
+    fwd_F = p - hs * (p - c) / ez
+    fwd_G = p + hs * (p - c) / ez
+    for hb, exact in ((hs, True), (0.0, False)):
+        back_F = fwd_F + hs * (fwd_F - c) / (ez - hb)
+        back_G = fwd_G - hs * (fwd_G - c) / (ez + hb)
+        F2G = fwd_F + 2 * hs * (fwd_F - c) / (ez - hb)
+        G2F = fwd_G - 2 * hs * (fwd_G - c) / (ez + hb)
+        ok = [np.allclose(back_F, p, atol=1e-9), np.allclose(back_G, p, atol=1e-9),
+              np.allclose(F2G, fwd_G, atol=1e-9), np.allclose(G2F, fwd_F, atol=1e-9)]
+        assert all(ok) if exact else not any(ok)
+
+
+def test_compare_methods_measures_the_shader_difference(small_display, two_eyes, views2):
+    """`compare_methods` runs both methods from the same init and reports the same numbers as
+    factorize + reconstruct + psnr; a method compared with itself differs by exactly nothing."""
+    from lfsim.factorize import compare_methods
+
+    out = compare_methods(views2, two_eyes, small_display, rank=3, beta=0.25, iterations=12, seed=1)
+    assert out["baseline"] == "exact" and set(out["methods"]) == {"exact", "paper-shader"}
+    for m in ("exact", "paper-shader"):
+        res = factorize(views2, two_eyes, small_display, rank=3, beta=0.25, iterations=12, seed=1, method=m)
+        p = lfsim.psnr(reconstruct(res.masks, two_eyes), views2, beta=0.25,
+                       weights=lfsim.tracked_weights(two_eyes, small_display))
+        assert out["methods"][m]["psnr_db"] == pytest.approx(p, abs=1e-9)
+        assert out["methods"][m]["energy"] == pytest.approx(res.energy, rel=1e-9)
+        assert len(out["methods"][m]["psnr_per_view_db"]) == 2
+    assert out["methods"]["exact"]["initial_energy"] == pytest.approx(out["methods"]["paper-shader"]["initial_energy"])
+    vs = out["vs_baseline"]["paper-shader"]
+    assert vs["psnr_db_delta"] == pytest.approx(out["methods"]["paper-shader"]["psnr_db"] - out["methods"]["exact"]["psnr_db"])
+    assert vs["mean_abs_mask_difference"] > 1e-3 and abs(vs["energy_ratio"] - 1) > 1e-3
+    same = compare_methods(views2, two_eyes, small_display, rank=2, beta=0.25, iterations=3, methods=("exact", "exact"))
+    assert same["vs_baseline"]["exact"] == {"psnr_db_delta": 0.0, "energy_ratio": 1.0, "mean_abs_mask_difference": 0.0}
+    with pytest.raises(ValueError, match="unknown factorization method 'nope'"):
+        compare_methods(views2, two_eyes, small_display, rank=1, beta=0.5, iterations=1, methods=("exact", "nope"))

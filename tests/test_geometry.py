@@ -120,3 +120,34 @@ def test_display_dict_round_trip_and_errors():
         Display.from_dict({**d.to_dict(), "bogus": 1})
     with pytest.raises(ValueError, match="pitch_m"):
         Display(width=10, height=10, pitch_m=-1, spacing_m=0.03)
+
+
+def test_crop_keyword_form_is_the_documented_api():
+    """`Display.crop(width=, height=, offset=)` (issue 2's public API), offset = (col, row)."""
+    d = Display.prototype()
+    k = d.crop(width=320, height=200, offset=(16, 40))
+    assert k == d.crop(320, 200, (16, 40))
+    assert k.shape == (200, 320) and k.window_offset == (16, 40) and k.panel_size == (1920, 1080)
+    np.testing.assert_allclose(k.pixel_centers(), d.pixel_centers()[40:240, 16:336], atol=1e-12)
+    centred = d.crop(width=480, height=270)
+    assert centred.window_offset == (720, 405) and centred.center_m == pytest.approx((0.0, 0.0))
+    with pytest.raises(ValueError, match=r"offset \(col=1900, row=0\) lies outside"):
+        d.crop(width=100, height=10, offset=(1900, 0))
+
+
+def test_free_cone_width_formula():
+    """pp·z/d, linear in z and inverse in d (paper §3.3)."""
+    assert g.free_cone_width(0.0311e-2, 0.75, 3.3e-2) == pytest.approx(0.0311e-2 * 0.75 / 3.3e-2, rel=1e-12)
+    assert g.free_cone_width(1e-3, 1.5, 0.02) == pytest.approx(2 * g.free_cone_width(1e-3, 0.75, 0.02))
+    assert g.free_cone_width(1e-3, 1.0, 0.04) == pytest.approx(0.5 * g.free_cone_width(1e-3, 1.0, 0.02))
+
+
+def test_eyes_from_head_yaw_and_cone_default():
+    e = g.eyes_from_head([0.0, 0.1, 0.8], 0.06, yaw_deg=90.0)   # head turned toward +x: eyes along z
+    np.testing.assert_allclose(e, [[0.0, 0.1, 0.77], [0.0, 0.1, 0.83]], atol=1e-12)
+    c = g.cone_points([0.0, 0.0, 0.75], 0.0035)
+    assert c.shape == (5, 3)
+    np.testing.assert_allclose(c[0], [0, 0, 0.75])
+    np.testing.assert_allclose(c[1:, 2], 0.75)                   # in the plane parallel to the display
+    with pytest.raises(ValueError, match="behind the display"):
+        g.eyes_from_head([0.0, 0.0, 0.01], 0.065, yaw_deg=90.0)

@@ -82,3 +82,21 @@ def test_conventional_requires_display():
 def test_bad_eyes(small_display):
     with pytest.raises(ValueError, match="behind the display"):
         tracked_weights([[0.0, 0.0, -0.2]], small_display)
+
+
+def test_fig2_setup_nz_matches_brute_force():
+    """The paper's Fig. 2 setup (100 × 100 pixels; conventional 40 × 40 views over 30° × 30° at
+    75 cm; tracked: two viewers' eye pairs): nz is the count of in-window rays of the per-ray
+    geometry, view by view."""
+    d = lfsim.Display.prototype().crop(100, 100)
+    conv = conventional_weights((30.0, 30.0), (40, 40), 0.75, d)
+    some = [0, 39, 780, 819, 1560, 1599]                             # corners and centre row
+    np.testing.assert_array_equal(conv.masks[some], _brute_force_mask(conv.eyes[some], d))
+    eyes = np.concatenate([lfsim.eyes_from_head([-0.2, 0.0, 0.75]), lfsim.eyes_from_head([0.25, 0.05, 0.9])])
+    tr = tracked_weights(eyes, d)
+    assert tr.nz == int(_brute_force_mask(eyes, d).sum())
+    # a viewer 20-25 cm off-axis loses a band of ~s·|u - u_e| ≈ 14 px per layer on one side
+    assert np.all(tr.per_view > 0.5 * 100 * 100) and tr.per_view.max() < 100 * 100
+    f, r = tr.pairs()                                                # one (front, rear) pair per constraint
+    assert f.size == r.size == tr.nz
+    assert conv.nz == int(conv.per_view.sum()) and conv.nz > 100 * tr.nz

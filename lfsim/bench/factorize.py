@@ -5,9 +5,11 @@ Measured side by side in one process (DESIGN.md §6, issue 2):
 * seconds per iteration of the Dr.Jit core (``"exact"``, LLVM) and of the float64
   scipy.sparse reference at 960×540 and 1920×1080 crops, T = 4, 2 and 8 views, and the ratio;
 * iterations per second of the core at 480×270, T = 4, 2 views;
-* the floor: floating-point operations per iteration over the machine's measured float32 rate
-  (numpy matmul; the stated FMA peak is recorded too), and the compulsory memory traffic per
-  iteration over the measured copy bandwidth; the core's time is printed as a multiple of each.
+* the floor: floating-point operations per iteration over the machine's stated float32 FMA peak
+  and over its measured float32 rate (numpy matmul), and the compulsory memory traffic per
+  iteration over the measured copy bandwidth; the core's time is printed as a multiple of each;
+* how far the reproduced paper shader (``"paper-shader"``) is from ``"exact"`` in PSNR, energy
+  and masks after the same iterations from the same init (:func:`lfsim.factorize.compare_methods`).
 
 Timings are the median of several iterations after a warm-up (kernel compilation excluded);
 the machine is shared, so the minimum is recorded too.
@@ -45,18 +47,25 @@ def _problem(W: int, H: int, n_views: int, T: int = 4, seed: int = 0):
 
 
 def flops_per_iteration(core) -> float:
-    """Floating-point operations (an FMA counts 2) of one exact iteration of ``core``.
+    """Floating-point operations (an FMA counts 2) one exact iteration of ``core`` needs.
 
     Ray pass per ray: 3T bilinear values × 3 FMA, R: 3T FMA, residual/energy/weights ≈ 15;
-    texel pass per texel, view and contributing ray: 6 products + 2·3T FMA; update: 3 per value.
+    texel pass per texel, view and contributing view pixel (non-zero bilinear weight, counted
+    from the core's adjoint tables: ≈ 2.05² per texel for the front layer at 75 cm, 1.96² for
+    the rear): 6 products + 2·3T FMA; update: 3 per value. Taps the kernel gathers with zero
+    weight are not counted: this is the work the floor needs, not what the kernel does.
     """
     T, N, HW = core.T, core.N, core.HW
     C = 3 * T
     ray = (3 * C + C + 15) * 2
-    taps_F = core.tab["KxF"] * core.tab["KyF"]
-    taps_G = core.tab["KxG"] * core.tab["KyG"]
-    texel = lambda taps: N * taps * (6 + 2 * C) * 2 + 3 * C        # noqa: E731
-    return float(2 * N * HW * ray + HW * (texel(taps_F) + texel(taps_G)))
+    contrib = 0.0
+    for L in ("F", "G"):
+        wx = core.tables.inv["x" + L][1]                              # (N, W, Kx)
+        wy = core.tables.inv["y" + L][1]                              # (N, H, Ky)
+        nx = (wx != 0).sum(axis=2).sum(axis=1)                        # (N,) contributing columns
+        ny = (wy != 0).sum(axis=2).sum(axis=1)                        # (N,) contributing rows
+        contrib += float(np.sum(nx * ny))                             # Σ_i Σ_texels Cy·Cx
+    return float(2 * N * HW * ray + contrib * (6 + 4 * C) + 2 * HW * 3 * C)
 
 
 def bytes_per_iteration(core) -> float:
@@ -114,7 +123,8 @@ def _time_core(prob, iterations: int):
 
     core = ExactCore(prob, history_psnr=True)
     core.upload_layers(prob.front0, prob.rear0)
-    core.iterate(2)                                                   # compile + warm up
+    core.iterate(2)                                                   # compile, record the frozen step
+    core.iterate(1)                                                   # Dr.Jit re-records it once
     _, hist = core.iterate(iterations)
     s = np.array([h["seconds"] for h in hist])
     return core, float(np.median(s)), float(s.min())
@@ -132,6 +142,28 @@ def _time_reference(prob, iterations: int):
     return float(np.median(s)), float(s.min()), build
 
 
+def _shader_vs_exact(quick: bool) -> dict:
+    """Quality and speed of ``"paper-shader"`` vs ``"exact"`` on a three-depth scene, same init."""
+    from ..factorize import compare_methods
+    from ..geometry import Display, eyes_from_head
+    from ..masks import beta_from_paper
+    from ..synthetic import planes_views
+
+    W, H, K = (240, 135, 20) if quick else (480, 270, 50)
+    d = Display.prototype().crop(W, H)
+    eyes = eyes_from_head([0.0, 0.0, 0.75])
+    views = planes_views(eyes, d, depths_m=(-0.15, 0.0, 0.10), seed=0, edges=True)
+    beta = beta_from_paper(0.5, 4)
+    out = compare_methods(views, eyes, d, rank=4, beta=beta, iterations=K, seed=0)
+    ex, sh = out["methods"]["exact"], out["methods"]["paper-shader"]
+    vs = out["vs_baseline"]["paper-shader"]
+    print(f"paper-shader vs exact ({W}x{H}, T=4, 2 eyes at 75 cm, three depths, beta_paper=0.5, {K} it, same init): "
+          f"PSNR {sh['psnr_db']:.2f} vs {ex['psnr_db']:.2f} dB ({vs['psnr_db_delta']:+.2f} dB), "
+          f"energy x{vs['energy_ratio']:.3f}, mean |mask difference| {vs['mean_abs_mask_difference']:.4f}, "
+          f"s/it {sh['seconds_per_iteration']:.4f} vs {ex['seconds_per_iteration']:.4f}", flush=True)
+    return {"width": W, "height": H, "rank": 4, "views": 2, "iterations": K, "beta": beta, **out}
+
+
 def run(quick: bool = False) -> dict:
     """Run the benchmark; prints a table and returns a JSON-serialisable record."""
     import drjit as dr
@@ -147,7 +179,7 @@ def run(quick: bool = False) -> dict:
         cases = [(960, 540, 2, 10, 3), (960, 540, 8, 5, 2), (1920, 1080, 2, 5, 2), (1920, 1080, 8, 3, 1)]
     rows = []
     hdr = (f"{'crop':>10} {'views':>5} {'core s/it':>10} {'ref s/it':>9} {'ratio':>6} {'(min)':>6} "
-           f"{'GFLOP/it':>8} {'x flop floor':>12} {'x mem floor':>11}")
+           f"{'GFLOP/it':>8} {'x peak floor':>12} {'x matmul floor':>14} {'x mem floor':>11}")
     print(hdr, flush=True)
     for W, H, n, k_core, k_ref in cases:
         prob = _problem(W, H, n)
@@ -166,7 +198,7 @@ def run(quick: bool = False) -> dict:
                "x_nominal_flop_floor": med / (fl / peaks["nominal_flops_per_s"])}
         rows.append(row)
         print(f"{W:>5}x{H:<4} {n:>5} {med:>10.4f} {rmed:>9.3f} {rmed / med:>6.1f} {rmn / mn:>6.1f} {fl / 1e9:>8.2f} "
-              f"{med / floor_f:>12.1f} {med / floor_m:>11.1f}", flush=True)
+              f"{row['x_nominal_flop_floor']:>12.1f} {med / floor_f:>14.1f} {med / floor_m:>11.1f}", flush=True)
     # iterations per second at 480×270, T = 4, 2 views
     prob = _problem(480, 270, 2)
     core, med, mn = _time_core(prob, 10 if quick else 40)
@@ -185,7 +217,8 @@ def run(quick: bool = False) -> dict:
         ips.update({"s_per_it_1thread": med1, "iterations_per_s_1thread": 1.0 / med1})
         print(f"480x270, T=4, 2 views, 1 Dr.Jit thread: {1.0 / med1:.1f} iterations/s (best {1.0 / mn1:.1f})",
               flush=True)
-    return {"cases": rows, "realtime": ips, "machine_peaks": peaks,
+    shader = _shader_vs_exact(quick)
+    return {"cases": rows, "realtime": ips, "machine_peaks": peaks, "paper_shader_vs_exact": shader,
             "drjit_threads": int(dr.thread_count()),
             "notes": "core = lfsim.factorize 'exact' on Dr.Jit LLVM (float32); reference = scipy.sparse "
                      "float64 (lfsim.factorize.reference); ratio = reference / core s/it (medians)."}

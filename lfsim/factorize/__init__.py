@@ -9,7 +9,7 @@ registered method (:data:`METHODS`):
   map, gather update and gain convention), in Dr.Jit.
 
 A float64 numpy/scipy.sparse implementation of the exact operator and updates lives in
-:mod:`.reference`. Conventions: ``docs/geometry.md``, update rules and performance:
+:mod:`.reference`; :func:`compare_methods` measures how methods differ on one problem. Conventions: ``docs/geometry.md``, update rules and performance:
 ``docs/factorization.md``.
 
 References
@@ -29,8 +29,9 @@ from ..masks import Masks
 from ._common import INIT_RANGE, FactorizeResult, prepare
 from . import exact as _exact
 from . import paper_shader as _paper_shader
+from .compare import compare_methods
 
-__all__ = ["factorize", "FactorizeResult", "METHODS", "reconstruct", "INIT_RANGE"]
+__all__ = ["factorize", "FactorizeResult", "METHODS", "reconstruct", "compare_methods", "INIT_RANGE"]
 
 #: name -> implementation ``run(problem, *, backend, callback, history_psnr) -> FactorizeResult``
 METHODS = {

@@ -26,7 +26,10 @@ class FactorizeResult:
     history : list of dict
         One entry per iteration ``k = 1..K`` with ``iteration``, ``energy`` (½ Σ W‖βL − R‖²
         after iteration k, lfsim's exact operator), ``psnr_db`` (R/β vs L over constrained
-        rays, or None with ``history_psnr=False``) and ``seconds`` (wall time of iteration k).
+        rays, or None with ``history_psnr=False``) and ``seconds`` (wall time of the step that
+        computed iteration k; for ``"exact"`` the entries sum to the wall time of the call, for
+        ``"paper-shader"`` they time the shader's passes only, not the exact-energy evaluation
+        done for the history).
     initial_energy : float
         Energy of the initial masks.
     method : str

@@ -52,8 +52,10 @@ def next_pow2(n: int) -> int:
 def to_packets(X: np.ndarray, P: int) -> np.ndarray:
     """``(T, H, W, 3)`` → flat float32 ``(H·W·P,)`` packets (sub-frame major, zero padded)."""
     T, H, W, C = X.shape
-    out = np.zeros((H, W, P), dtype=np.float32)
-    out[:, :, :T * C] = np.moveaxis(np.asarray(X, dtype=np.float32), 0, 2).reshape(H, W, T * C)
+    out = np.empty((H, W, P), dtype=np.float32)
+    out[:, :, T * C:] = 0.0
+    # one strided copy: the packet slice viewed as (H, W, T, C) takes X transposed to (H, W, T, C)
+    out[:, :, :T * C].reshape(H, W, T, C)[...] = np.asarray(X).transpose(1, 2, 0, 3)
     return out.ravel()
 
 

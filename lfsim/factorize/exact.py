@@ -90,7 +90,17 @@ class ExactCore:
         return self.m.Float(np.ascontiguousarray(a, dtype=np.float32).ravel())
 
     def set_geometry(self, eyes, mask) -> None:
-        """(Re)build the sampling tables for new eyes (same count); kernels are reused."""
+        """(Re)build the sampling tables for new eyes (same count N) and constrained mask.
+
+        Parameters
+        ----------
+        eyes : (N, 3) float, metres
+        mask : (N, H, W) bool
+            Constrained rays (geometric mask of ``eyes``, optionally & a user W).
+
+        The targets' weighting depends on the mask: call :meth:`set_targets` afterwards.
+        Kernels are reused from Dr.Jit's cache; the frozen step is re-recorded.
+        """
         t = build_tables(eyes, self.prob.display)
         self.tables = t
         tab = {}
@@ -113,7 +123,11 @@ class ExactCore:
         self.w = self._f32(self.mask)
 
     def set_targets(self, views, beta, gain) -> None:
-        """Upload βL, the weights folded into ``W g βL / T`` and the optional ray gain."""
+        """Upload βL, the weights folded into ``W g βL / T`` and the optional ray gain.
+
+        ``views`` (N, H, W, 3) float32 linear, ``beta`` (N, H, W) float32 (a scalar β is taken
+        from ``prob.beta_scalar`` when ``beta is prob.beta``), ``gain`` (N, H, W, 3) or None.
+        """
         m, T = self.m, self.T
         L = np.asarray(views, dtype=np.float32).reshape(self.N * self.HW, 3)
         b = np.asarray(beta, dtype=np.float32).reshape(-1, 1)
@@ -465,8 +479,17 @@ class ExactCore:
         """Run ``iterations`` iterations from the uploaded layers; returns (e0, history).
 
         With ``use_freeze`` (class attribute) the iteration is a ``dr.freeze`` function: traced
-        once, then replayed without Python tracing (the kernels read the geometry and targets
-        as inputs, so new eyes or targets of the same shape replay the same recording).
+        and recorded, then replayed without Python tracing. The geometry and targets are inputs
+        of the recording and the Python-level kernel parameters (tap counts, flags) part of its
+        key, so new eyes or targets give correct results; with Dr.Jit 1.5 a new core or new
+        tables (:meth:`set_geometry`) are recorded anew (twice: the first dry run of a fresh
+        recording fails and re-records), after which every call replays.
+
+        The step that computes iteration ``k`` also returns the energy of the state before it,
+        so the energy of iteration ``k`` is known one step later (the last one from an extra
+        ray pass). ``seconds`` of iteration ``k`` is the wall time of the step computing it
+        (iteration 1 also includes the initial sample pass, the last one the final energy
+        pass), so the entries sum to the wall time of the call.
         """
         dr = self.dr
         if self.use_freeze:
@@ -477,10 +500,11 @@ class ExactCore:
             step = self._frozen
         else:
             step = self._step
+        t0 = time.perf_counter()
         Fs = self.sample_pass("F")
         hist = []
         e0 = None
-        t0 = time.perf_counter()
+        step_seconds = 0.0                       # wall time of the step computing iteration `it`
         for it in range(iterations + 1):
             if it < iterations:
                 with _gc_paused():
@@ -490,18 +514,21 @@ class ExactCore:
             else:
                 Gs, e, ep = self.ray_pass("G", Fs)          # energy of the final state
                 E, sq = self._energy(Gs, e, ep)
+            dr.sync_thread()
+            t1 = time.perf_counter()
             if it == 0:
                 e0 = E
             else:
-                dr.sync_thread()
-                t1 = time.perf_counter()
-                entry = {"iteration": it, "energy": E, "psnr_db": self._psnr(sq), "seconds": t1 - t0}
+                # the step just run computed iteration it + 1; iteration it was the previous one
+                seconds = step_seconds + (t1 - t0 if it == iterations else 0.0)
+                entry = {"iteration": it, "energy": E, "psnr_db": self._psnr(sq), "seconds": seconds}
                 hist.append(entry)
                 if callback is not None:
                     callback(entry)
-                t0 = t1
             if it < iterations:
+                step_seconds = t1 - t0
                 self.Fb, self.Gb, Fs = Fb, Gb, Fs_new
+            t0 = time.perf_counter()
         return e0, hist
 
 

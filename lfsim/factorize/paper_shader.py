@@ -2,16 +2,23 @@
 
 What is reproduced (``docs/factorization.md`` lists the differences to ``"exact"``):
 
-* **Forward map** ``mapView2LayerF/G``: evaluated at the *integer* view pixel index ``p`` and
-  sampled at ``+0.5``, i.e. tap-space coordinate ``a·p + b`` instead of lfsim's
-  ``a·(p + 0.5) + b − 0.5`` (a shift of ``(1 − a)/2`` ≈ ±0.01 px at 75 cm).
-* **Gain convention**: ``recimages = Σ_t F_t G_t`` (no 1/T) fitted to ``gainMul · src`` with
+* **Forward map** ``mapView2LayerF/G``: evaluated at the *integer* fragment index ``p`` of the
+  shader's pixel grid (origin at the lower left, y index up) and sampled at ``+0.5``, i.e. at
+  texel-index position ``a·p + b`` instead of lfsim's ``a·(p + 0.5) + b − 0.5``: a shift of
+  ``+(1 − a)/2`` px along x and, because the y index is flipped, ``−(1 − a)/2`` px along lfsim's
+  rows (≈ 0.011 px at 75 cm; :func:`shader_affine`).
+* **Gain convention**: the update drives ``Σ_t F_t G_t`` (no 1/T) toward ``gainMul · src`` with
   ``gainMul = β_paper = T·β``, so a result is comparable with lfsim's time-average β.
 * **Gather update** ``update_Layer_F/G``: for each layer texel and view, the ray through the
   texel centre (integer index ``k``) is followed to the view image and to the other layer with
-  the *exact inverse* of the forward map (the shader's ``mapLayer*2*`` use an undefined
-  ``hbarrierSep``, DESIGN.md §2); the other layer, ``src`` and ``rec`` are sampled bilinearly
-  there: ``s += G·gain(src)``, ``t += G·gain(rec)``, ``F ← min(1, F·s/t)``.
+  the *exact inverse* of the forward map, ``p_v = (k − b)/a``. The shader's ``mapLayer*2*`` use
+  the undefined ``hbarrierSep``; reading it as ``halfLayerSpacing`` (the barrier, i.e. layer,
+  half-spacing) makes them exactly these inverses (DESIGN.md §2). The other layer, ``src`` and
+  ``rec`` are sampled bilinearly there: ``s += G·gain(src)``, ``t += G·gain(rec)``,
+  ``F ← min(1, F·s/t)``; ``recimages = ungain(Σ_t F_t G_t)`` so ``gain(rec)`` is ``Σ_t F_t G_t``.
+* **Order** (the appendix does not show the host code): one iteration renders ``recimages``,
+  updates all T front masks, renders ``recimages`` again with the new front masks and updates
+  all T rear masks (ping-pong: each pass reads the previous state of the layer it writes).
 * **No W** except that out-of-window rays are dropped: ``src``/``rec`` are zero for view
   pixels whose (shader-map) taps leave a layer, and a texel/view contribution counts only if its
   view-image and other-layer taps lie inside the window. Texels that no ray reaches (t = 0)
@@ -31,7 +38,33 @@ from ._common import FactorizeResult, Problem
 from ._tables import _taps_from_x0, shader_inverse
 from .exact import UNROLL_VIEWS, ExactCore, _masks
 
-__all__ = ["PaperShaderCore", "run", "shader_tables"]
+__all__ = ["PaperShaderCore", "run", "shader_tables", "shader_affine"]
+
+
+def shader_affine(eyes, display) -> dict:
+    """The shader's forward maps as affine maps of lfsim's integer pixel indices (col, row).
+
+    The shader evaluates ``mapView2Layer*`` at the integer fragment index ``p`` of its own pixel
+    grid, whose origin is ``gl_FragCoord``'s lower-left corner: its x index is lfsim's column
+    ``c``, its y index runs *up*, ``q = H − 1 − r`` for lfsim's row ``r`` (the eye's y is up, so
+    ``p − NMFSize/2 − epos.xy/pixelPitch`` is the offset from the eye in both axes). It then
+    samples at ``(map(p) + 0.5)/NMFSize``, i.e. bilinearly at texel-index position ``map(p)``.
+    Per axis ``map(p) = a·p + b_q`` with lfsim's scale ``a`` (:meth:`Display.layer_affine`) and
+    the eye in the shader's index units. Written in lfsim's (col, row) indices:
+
+    * x: tap position ``a·c + b_u`` (lfsim's ``b_u``; vs lfsim's exact ``a·(c + 0.5) + b_u − 0.5``
+      a shift of ``+(1 − a)/2`` px);
+    * y: ``H − 1 − map(H − 1 − r) = a·r + b_v − (1 − a)`` (a shift of ``−(1 − a)/2`` px vs exact:
+      the flipped axis mirrors the half-pixel offset).
+
+    Returns the dict of :meth:`Display.layer_affine` with ``*_bv`` replaced by the shader's
+    row-space shift ``b_v − (1 − a)`` (keys ``front_a, front_bu, front_bv, rear_a, rear_bu,
+    rear_bv``, each ``(N,)`` float64).
+    """
+    aff = dict(display.layer_affine(eyes))
+    for key in ("front", "rear"):
+        aff[f"{key}_bv"] = aff[f"{key}_bv"] - (1.0 - aff[f"{key}_a"])
+    return aff
 
 
 def shader_tables(eyes, display):
@@ -42,7 +75,7 @@ def shader_tables(eyes, display):
     layer ``X`` ∈ {F, G}: ``"V"+X`` (taps into the view images), ``"O"+X`` (taps into the other
     layer), ``"valid"+X`` → per-axis (x, y) bool arrays ``(N, W)``, ``(N, H)``.
     """
-    aff = display.layer_affine(eyes)
+    aff = shader_affine(eyes, display)
     H, W = display.shape
     out = {"fwd": {}}
     for L, key in (("F", "front"), ("G", "rear")):

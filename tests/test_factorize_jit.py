@@ -1,0 +1,224 @@
+"""Robustness of the Dr.Jit exact core's frozen step (``dr.freeze`` with garbage collection paused).
+
+The live loop (``lfsim.driver.live``) calls ``factorize`` every tracking frame with new eye
+positions of the same shapes, warm-started from the previous masks; the evaluation calls it with
+many different shapes in one process. Every case here is checked against the float64 scipy
+reference (``lfsim.factorize.reference``), not only for "it runs".
+"""
+
+import gc
+
+import numpy as np
+import pytest
+
+import lfsim
+from lfsim.factorize import factorize
+from lfsim.factorize._common import prepare
+from lfsim.factorize.exact import ExactCore, _gc_paused
+from lfsim.factorize.reference import reference_factorize
+from lfsim.synthetic import planes_views
+
+RTOL_E = 2e-5     # per-iteration energy, float32 core vs float64 reference (as in test_factorize)
+ATOL_M = 2e-5     # masks
+
+
+def _check_against_reference(views, eyes, display, *, rank, beta, iterations, front0, rear0, history,
+                             front, rear, initial_energy=None):
+    F, G, hist, e0 = reference_factorize(views, eyes, display, front=front0, rear=rear0, beta=beta,
+                                         iterations=iterations)
+    if initial_energy is not None:
+        assert initial_energy == pytest.approx(e0, rel=RTOL_E)
+    assert len(history) == len(hist) == iterations
+    for a, b in zip(history, hist):
+        assert a["energy"] == pytest.approx(b["energy"], rel=RTOL_E)
+    np.testing.assert_allclose(front, F, atol=ATOL_M, rtol=1e-4)
+    np.testing.assert_allclose(rear, G, atol=ATOL_M, rtol=1e-4)
+
+
+@pytest.fixture(autouse=True)
+def _gc_enabled_after():
+    """Every test here must leave garbage collection as it found it (enabled)."""
+    assert gc.isenabled()
+    yield
+    assert gc.isenabled(), "garbage collection was left disabled"
+
+
+# --------------------------------------------------------------------------- gc pausing
+def test_gc_paused_restores_on_exit_exception_and_nesting():
+    with _gc_paused():
+        assert not gc.isenabled()
+        with _gc_paused():                       # nested: the inner exit must not re-enable
+            assert not gc.isenabled()
+        assert not gc.isenabled()
+    assert gc.isenabled()
+    with pytest.raises(KeyError):
+        with _gc_paused():
+            raise KeyError("x")
+    assert gc.isenabled()
+    # a caller that disabled gc itself keeps it disabled
+    gc.disable()
+    try:
+        with _gc_paused():
+            pass
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+
+
+def test_exception_while_recording_restores_gc_and_core_state(monkeypatch):
+    """An error inside the frozen step (while Dr.Jit records it) re-enables gc, leaves the core's
+    layers and tables as they were (no recording-local variable leaks out), and the same core
+    then iterates correctly."""
+    d = lfsim.Display.prototype().crop(40, 30)
+    eyes = lfsim.eyes_from_head([0.01, 0.0, 0.75])
+    views = planes_views(eyes, d, seed=1)
+    prob = prepare(views, eyes, d, rank=2, beta=0.3, iterations=3, seed=0)
+    core = ExactCore(prob)
+    core.upload_layers(prob.front0, prob.rear0)
+    tab_before = dict(core.tab)
+
+    orig = ExactCore.ray_pass
+
+    def failing(self, *args, **kwargs):
+        raise RuntimeError("injected failure inside the frozen step")
+
+    monkeypatch.setattr(ExactCore, "ray_pass", failing)
+    with pytest.raises(RuntimeError):
+        core.iterate(2)
+    assert gc.isenabled()
+    monkeypatch.setattr(ExactCore, "ray_pass", orig)
+    assert all(core.tab[k] is v for k, v in tab_before.items())
+    front, rear = core.download_layers()
+    np.testing.assert_array_equal(front, prob.front0)
+    np.testing.assert_array_equal(rear, prob.rear0)
+    e0, hist = core.iterate(3)
+    front, rear = core.download_layers()
+    _check_against_reference(views, eyes, d, rank=2, beta=0.3, iterations=3, front0=prob.front0,
+                             rear0=prob.rear0, history=hist, front=front, rear=rear, initial_energy=e0)
+
+
+# --------------------------------------------------------------------------- new eyes, same core
+def _retarget(core, eyes, display, seed):
+    views = planes_views(eyes, display, seed=seed)
+    p = prepare(views, eyes, display, rank=core.T, beta=0.3, iterations=0)
+    core.set_geometry(p.eyes, p.mask)
+    core.set_targets(p.views, p.beta, p.gain)
+    return views
+
+
+def test_new_eyes_on_one_core_match_reference_and_then_replay():
+    """``set_geometry`` + ``set_targets`` with eyes of the same count on one core: the result is
+    that of the new eyes, not of the recorded ones, and once re-recorded for the new tables the
+    step replays (no recording per call)."""
+    d = lfsim.Display.prototype().crop(48, 32)
+    eyes_a = lfsim.eyes_from_head([0.0, 0.0, 0.75])
+    views_a = planes_views(eyes_a, d, seed=2)
+    prob = prepare(views_a, eyes_a, d, rank=2, beta=0.3, iterations=0, seed=4)
+    core = ExactCore(prob)
+    core.upload_layers(prob.front0, prob.rear0)
+    core.iterate(3)
+    static = core._consts()["static"]
+    for k, dx in enumerate((0.004, -0.003, 0.011)):
+        eyes = eyes_a + np.array([dx, 0.002 * k, 0.0])
+        views = _retarget(core, eyes, d, seed=10 + k)
+        assert core._consts()["static"] == static, "precondition: same tap counts"
+        core.upload_layers(prob.front0, prob.rear0)
+        e0, hist = core.iterate(4)
+        front, rear = core.download_layers()
+        _check_against_reference(views, eyes, d, rank=2, beta=0.3, iterations=4, front0=prob.front0,
+                                 rear0=prob.rear0, history=hist, front=front, rear=rear, initial_energy=e0)
+        runs = []
+        for _ in range(3):                                     # same inputs again
+            core.upload_layers(prob.front0, prob.rear0)
+            e0b, histb = core.iterate(4)
+            assert [h["energy"] for h in histb] == [h["energy"] for h in hist] and e0b == e0
+            runs.append(core._frozen.n_recordings)
+        # Dr.Jit 1.5 re-records a fresh recording once (its first dry run fails), then replays
+        assert runs[2] == runs[1] <= runs[0] + 1
+
+
+def test_new_eyes_with_other_tap_counts_re_record_and_match_reference():
+    """An eye 4 cm from the panel needs 4 adjoint taps per axis on the front layer (3 at 75 cm):
+    the Python-level tap counts are part of the frozen step's key, so it is re-recorded."""
+    d = lfsim.Display.prototype().crop(40, 28)
+    eyes_a = lfsim.eyes_from_head([0.0, 0.0, 0.75])
+    prob = prepare(planes_views(eyes_a, d, seed=3), eyes_a, d, rank=3, beta=0.3, iterations=0, seed=1)
+    core = ExactCore(prob)
+    core.upload_layers(prob.front0, prob.rear0)
+    core.iterate(3)
+    n_rec, static = core._frozen.n_recordings, core._consts()["static"]
+    eyes_b = np.array([[0.001, 0.0, 0.04], [0.0, 0.001, 0.75]])
+    views_b = _retarget(core, eyes_b, d, seed=5)
+    assert dict(core._consts()["static"])["KxF"] == 4 != dict(static)["KxF"], "precondition"
+    core.upload_layers(prob.front0, prob.rear0)
+    e0, hist = core.iterate(3)
+    assert core._frozen.n_recordings > n_rec
+    front, rear = core.download_layers()
+    _check_against_reference(views_b, eyes_b, d, rank=3, beta=0.3, iterations=3, front0=prob.front0,
+                             rear0=prob.rear0, history=hist, front=front, rear=rear, initial_energy=e0)
+
+
+def test_history_seconds_sum_to_the_wall_time():
+    """Each iteration's ``seconds`` is the time of the step that computed it: the entries add up
+    to the wall time of the call (an earlier version shifted them by one step, so the first
+    entry held two iterations and the last only the final energy pass)."""
+    import time
+
+    d = lfsim.Display.prototype().crop(64, 48)
+    eyes = lfsim.eyes_from_head([0.0, 0.0, 0.75])
+    prob = prepare(planes_views(eyes, d, seed=1), eyes, d, rank=2, beta=0.3, iterations=0, seed=0)
+    core = ExactCore(prob)
+    core.upload_layers(prob.front0, prob.rear0)
+    core.iterate(2)                                            # record first
+    t = time.perf_counter()
+    _, hist = core.iterate(6)
+    wall = time.perf_counter() - t
+    s = np.array([h["seconds"] for h in hist])
+    assert np.all(s > 0)
+    assert 0.9 * wall <= s.sum() <= wall
+
+
+# --------------------------------------------------------------------------- live loop pattern
+def test_live_loop_moving_eyes_warm_started_matches_reference():
+    """Frames of a moving head: each ``factorize`` call has new eyes (same shapes) and starts
+    from the previous frame's masks; every frame equals the reference from the same start."""
+    d = lfsim.Display.prototype().crop(48, 36)
+    init = None
+    for frame in range(4):
+        head = [0.006 * frame - 0.01, 0.002 * frame, 0.75 - 0.01 * frame]
+        eyes = lfsim.eyes_from_head(head)
+        views = planes_views(eyes, d, seed=20 + frame)
+        res = factorize(views, eyes, d, rank=2, beta=0.3, iterations=3, init=init, seed=7)
+        if init is None:
+            p = prepare(views, eyes, d, rank=2, beta=0.3, iterations=0, seed=7)
+            front0, rear0 = p.front0, p.rear0
+        else:
+            front0, rear0 = init.front, init.rear
+        _check_against_reference(views, eyes, d, rank=2, beta=0.3, iterations=3, front0=front0, rear0=rear0,
+                                 history=res.history, front=res.masks.front, rear=res.masks.rear,
+                                 initial_energy=res.initial_energy)
+        np.testing.assert_allclose(res.masks.eyes, eyes)
+        init = res.masks
+    # the warm start carries over: frame 3 began from frame 2's masks, so its initial energy is
+    # far below that of a random start for the same targets
+    cold = factorize(views, eyes, d, rank=2, beta=0.3, iterations=0, seed=7)
+    assert res.initial_energy < 0.5 * cold.initial_energy
+
+
+def test_interleaved_shapes_in_one_process():
+    """Calls with different window sizes, view counts and ranks, interleaved, each agree with
+    the reference, and repeating a configuration reproduces it bit for bit."""
+    configs = [((40, 30), 2, 2), ((36, 28), 3, 3), ((30, 40), 2, 1), ((40, 30), 2, 2)]
+    first = None
+    for (W, H), n, T in configs:
+        d = lfsim.Display.prototype().crop(W, H)
+        eyes = np.concatenate([lfsim.eyes_from_head([0.0, 0.0, 0.75]), [[0.05, 0.03, 0.6]]])[:n]
+        views = planes_views(eyes, d, seed=W + n)
+        res = factorize(views, eyes, d, rank=T, beta=0.3, iterations=2, seed=3)
+        p = prepare(views, eyes, d, rank=T, beta=0.3, iterations=0, seed=3)
+        _check_against_reference(views, eyes, d, rank=T, beta=0.3, iterations=2, front0=p.front0, rear0=p.rear0,
+                                 history=res.history, front=res.masks.front, rear=res.masks.rear)
+        if first is None:
+            first = res
+    np.testing.assert_array_equal(res.masks.front, first.masks.front)
+    np.testing.assert_array_equal(res.masks.rear, first.masks.rear)
