@@ -1,14 +1,15 @@
 <?xml version="1.0" encoding="utf-8"?>
 <!-- forest: 34 conifers spread over a large depth range, for the depth-of-field experiment.
 
-     Stands in for the paper's 'forest' scene (Fig. 7 moves the scene centre from -75 cm to
-     +75 cm with depth_offset_m). Diffuse surfaces lit by a sun and a sky (direct illumination).
-     Frame: metres, display frame (x right, y up, z toward the viewer, z = 0 mid-layers).
-     Extent at depth_offset_m = 0: trees z in [-0.61, +0.16] (centre of the spread -0.22),
-     ground y = -0.12 from z = -8 to +1.0, sky backdrop at z = -8. Every shape moves with
-     depth_offset_m (the sun and sky light are directions, unaffected). With a positive offset
-     the front trees approach the viewer: at +0.45 m the nearest ones are 15 cm from an eye at
-     75 cm, beyond that they pass it.
+     Stands in for the paper's 'forest' scene (Fig. 7 moves the scene centre along z with
+     depth_offset_m, a rigid translation of every shape). Diffuse surfaces lit by a sun and a
+     sky (direct illumination). Frame: metres, display frame (x right, y up, z toward the viewer,
+     z = 0 mid-layers). Extent at depth_offset_m = 0: trees z in [-0.94, -0.157] (crowns
+     included; centre of the spread -0.55), ground y = -0.12 from z = -8 to +1.0, sky backdrop
+     at z = -8. Every shape moves with depth_offset_m (the sun and sky light are directions,
+     unaffected). The trees are laid out behind z = -0.10 so that for every offset up to
+     +0.75 m no tree comes within 15 cm of a viewer at 75 cm and nothing nearer than the ground
+     12 cm below the eyes: scene centre = depth_offset_m - 0.55 m.
      Shapes whose id starts with env_ are the environment (may extend past the frustum); the
      trees lie inside the frustum of the prototype panel seen from (0, 0, 0.75).
 -->
@@ -51,12 +52,12 @@
     </shape>
 
     <shape type="ply" id="trunks">
-        <string name="filename" value="meshes/forest_trunks.ply"/>
+        <string name="filename" value="meshes/forest_trunks_v2.ply"/>
         <transform name="to_world"><translate z="$depth_offset_m"/></transform>
         <bsdf type="diffuse"><rgb name="reflectance" value="0.30, 0.18, 0.09"/></bsdf>
     </shape>
     <shape type="ply" id="crowns">
-        <string name="filename" value="meshes/forest_crowns.ply"/>
+        <string name="filename" value="meshes/forest_crowns_v2.ply"/>
         <transform name="to_world"><translate z="$depth_offset_m"/></transform>
         <bsdf type="diffuse"><rgb name="reflectance" value="0.07, 0.30, 0.09"/></bsdf>
     </shape>

@@ -343,13 +343,25 @@ def mesh_fairy_grass():
 
 
 # --------------------------------------------------------------------------- forest scene
+#: Nearest z any tree geometry (crown included) reaches at depth offset 0, metres. The depth
+#: experiment moves the forest by up to +0.75 m toward a viewer at 0.75 m; with the front at
+#: -0.10 m the nearest tree then stays at least 10 cm in front of the viewer (scenes/README.md).
+FOREST_FRONT_M = -0.10
+#: Tree positions (trunk axes) span this z range at depth offset 0, metres.
+FOREST_TREES_Z_M = (-0.90, FOREST_FRONT_M - 0.09)
+
+
 def _forest_trees():
-    """Trees over z ∈ [−60, +15] cm (scene at depth offset 0), inside the central viewer's frustum."""
+    """Trees over z ∈ [−0.94, −0.157] m at depth offset 0 (crowns included), inside the central
+    viewer's frustum; never nearer than :data:`FOREST_FRONT_M`."""
     rng = np.random.default_rng(21)
     trunks, crowns = [], []
     ground_y = -0.12
-    zs = np.linspace(-0.60, 0.15, 34) + rng.uniform(-0.01, 0.01, 34)
+    z0, z1 = FOREST_TREES_Z_M
+    zs = np.linspace(z0, z1, 34) + rng.uniform(-0.01, 0.01, 34)
+    r_max = 0.30 * 0.26                                         # largest crown radius drawn below
     for z in zs:
+        z = min(z, FOREST_FRONT_M - r_max - 1e-3)              # the crown's front stays behind the limit
         half_w = PANEL_HALF_M[0] * (VIEWER_Z_M - z) / VIEWER_Z_M
         half_h = PANEL_HALF_M[1] * (VIEWER_Z_M - z) / VIEWER_Z_M
         top_max = 0.92 * half_h - ground_y                     # keep the crown inside the frustum
@@ -396,8 +408,10 @@ ASSETS = {
     "meshes/fairy_wings.ply": write_fairy_wings,
     "meshes/fairy_mushroom.ply": _mesh(mesh_fairy_mushroom),
     "meshes/fairy_grass.ply": _mesh(mesh_fairy_grass),
-    "meshes/forest_trunks.ply": _mesh(mesh_forest_trunks),
-    "meshes/forest_crowns.ply": _mesh(mesh_forest_crowns),
+    # _v2: the layout of 2026-12 (all trees behind z = -0.10 m); a new name, so that checkouts
+    # holding the earlier generated files do not keep rendering the old layout
+    "meshes/forest_trunks_v2.ply": _mesh(mesh_forest_trunks),
+    "meshes/forest_crowns_v2.ply": _mesh(mesh_forest_crowns),
 }
 
 

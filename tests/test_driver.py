@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import threading
 import time
 import warnings
@@ -326,3 +327,144 @@ def test_bad_input_keeps_last_complete_set(tmp_path, disp, headless, monkeypatch
     with pytest.raises(ValueError, match="bit depth 10"), warnings.catch_warnings():
         warnings.simplefilter("ignore", DriverWarning)
         p.submit_masks(_masks(Display.from_dict({**disp.to_dict(), "bit_depth": 10})))
+
+
+class _VsyncBackend(_RecordingBackend):
+    """A vsync backend on a virtual clock: ``present`` blocks until the next vertical blank
+    (blanks at ``phase + k·period``), or returns at once when ``blocking`` is False (vsync not
+    in effect, as under Xvfb)."""
+
+    vsync = True
+
+    def __init__(self, size, clock, period, phase, blocking=True):
+        super().__init__(size)
+        self.clock, self.period, self.phase, self.blocking = clock, period, phase, blocking
+
+    def present(self, slot, t):
+        super().present(slot, t)
+        if self.blocking:
+            k = np.floor((self.clock.t - self.phase) / self.period + 1e-9) + 1
+            self.clock.t = self.phase + k * self.period
+
+
+@pytest.mark.parametrize("phase", [0.1, 0.7, 0.95])
+def test_vsync_schedule_is_anchored_at_the_blank(phase):
+    """With a blocking vsync the blank's phase within a period is not lateness: no missed frames."""
+    clock = VirtualClock(0.0)
+    period = 1 / 144.0
+    p = Player(_VsyncBackend((8, 4), clock, period, phase * period), fps=144.0, clock=clock)
+    p.submit(test_pattern("grid:2@flip", (8, 4)))
+    p.run(frames=50)
+    st = p.stats.to_dict()
+    assert st["presented"] == 50 and st["missed"] == 0
+    assert st["achieved_hz"] == pytest.approx(144.0, rel=1e-6)
+
+
+def test_vsync_that_does_not_block_is_paced_by_the_clock():
+    """A swap that returns at once (vsync ignored) must not race through the sub-frames."""
+    clock = VirtualClock(0.0)
+    p = Player(_VsyncBackend((8, 4), clock, 1 / 144.0, 0.0, blocking=False), fps=144.0, clock=clock)
+    p.submit(test_pattern("grid:2@flip", (8, 4)))
+    p.run(frames=30)
+    st = p.stats.to_dict()
+    assert st["achieved_hz"] == pytest.approx(144.0, rel=1e-6) and st["missed"] == 0
+    assert clock() == pytest.approx(29 / 144.0)
+
+
+_XVFB = shutil.which("xvfb-run")
+
+_WINDOW_SCRIPT = r"""
+import json, sys, time
+import numpy as np
+import lfsim
+from lfsim.driver import Player, drive_set
+from lfsim.driver.gl import WindowBackend
+from lfsim.masks import Masks
+
+W, H, T = 40, 24, 3
+d = lfsim.Display.prototype().crop(W, H)
+rng = np.random.default_rng(11)
+m = Masks(front=rng.random((T, H, W, 3), dtype=np.float32), rear=rng.random((T, H, W, 3), dtype=np.float32),
+          display=d, eyes=lfsim.eyes_from_head([0, 0, 0.75]), beta=0.2)
+ds = drive_set(m, panel_size=(W, H))
+out = {"ok": True}
+for layout in ("span", "dual"):
+    be = WindowBackend((W, H), 8, layout, vsync=True, monitors=(0, 0))
+    grabbed = []
+    swap = be._swap
+
+    def grab_then_swap():
+        # the back buffer holds the frame just drawn: read it before it is swapped out
+        frame = []
+        for s in be.surfaces:
+            be._make_current(s)
+            ww, hh = s.ctx.screen.size
+            raw = s.ctx.screen.read(viewport=(0, 0, ww, hh), components=3, alignment=1)
+            frame.append(np.frombuffer(raw, np.uint8).reshape(hh, ww, 3)[::-1])   # row 0 = top
+        grabbed.append(frame)
+        swap()
+
+    be._swap = grab_then_swap
+    p = Player(be, fps=144.0)
+    p.submit(ds)
+    t0 = time.perf_counter()
+    p.run(frames=2 * T)
+    wall = time.perf_counter() - t0
+    for n, frame in enumerate(grabbed):
+        t = n % T
+        if layout == "span":
+            front, rear = frame[0][:, :W], frame[0][:, W:]
+        else:
+            front, rear = frame[0][:H, :W], frame[1][:H, :W]
+        out.setdefault(layout, []).append(bool(np.array_equal(front, ds.front[t]) and np.array_equal(rear, ds.rear[t])))
+    out[layout + "_stats"] = p.stats.to_dict()
+    out[layout + "_wall_s"] = wall
+    be.close()
+print("RESULT " + json.dumps(out))
+"""
+
+
+@needs_gl
+@pytest.mark.skipif(_XVFB is None, reason="Xvfb (xvfb-run) not installed")
+def test_window_backend_under_xvfb_shows_the_drive_images(tmp_path):
+    """The real glfw window backend, on a virtual X server: what each window shows equals the
+    drive images bit-for-bit, sub-frame by sub-frame, for both layouts, paced at 144 Hz even
+    though the virtual server ignores vsync. Then ``lfsim drive`` plays a test pattern in a window."""
+    import json
+    import subprocess
+    import sys
+
+    def under_xvfb(argv):
+        """Run argv on a fresh virtual X server; retry when glfw cannot open the display (the
+        server occasionally is not accepting clients yet); skip if it never can."""
+        for _ in range(3):
+            try:
+                res = subprocess.run([_XVFB, "-a", "-s", "-screen 0 1024x768x24", *argv], capture_output=True,
+                                     text=True, timeout=120)
+            except subprocess.TimeoutExpired:
+                pytest.fail(f"{argv[:3]} under Xvfb did not finish in 120 s")
+            if "glfw could not initialise" not in res.stderr:
+                return res
+            time.sleep(0.5)
+        pytest.skip(f"glfw cannot open the Xvfb display here: {res.stderr.strip().splitlines()[-1]}")
+
+    res = under_xvfb([sys.executable, "-c", _WINDOW_SCRIPT])
+    lines = [ln for ln in res.stdout.splitlines() if ln.startswith("RESULT ")]
+    if res.returncode != 0 and ("glfw could not" in res.stderr or "GLX" in res.stderr) and not lines:
+        pytest.skip(f"no OpenGL 3.3 context under Xvfb here: {res.stderr.strip().splitlines()[-1]}")
+    assert res.returncode == 0 and lines, res.stderr[-2000:]
+    out = json.loads(lines[-1][len("RESULT "):])
+    for layout in ("span", "dual"):
+        assert out[layout] == [True] * 6, (layout, out[layout])
+        st = out[layout + "_stats"]
+        # paced by the clock although Xvfb ignores vsync (6 frames: a loaded machine may miss one)
+        assert st["presented"] == 6 and st["achieved_hz"] < 144.0 * 1.25, st
+    # the CLI with the window backend (default layout: one spanning window)
+    stats = tmp_path / "s.json"
+    res = under_xvfb([sys.executable, "-m", "lfsim", "drive", "--test-pattern", "grid:8@flip",
+                      "--panel-size", "64x48", "--duration", "0.5", "--stats", str(stats)])
+    assert res.returncode == 0, res.stderr[-2000:]
+    s = json.loads(stats.read_text())
+    assert s["backend"]["backend"] == "window" and s["frames"]["swaps"] == 1 and not s["errors"]
+    # paced at 144 Hz (not racing at the rendering speed, thousands of frames per second)
+    assert 0.5 * 144 * 0.3 < s["frames"]["presented"] < 0.5 * 144 * 1.2, s["frames"]

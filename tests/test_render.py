@@ -120,10 +120,15 @@ def test_scene_settings_and_report(variant, tiny, tmp_path):
     json.dumps(meta, allow_nan=False)
     assert meta["settings"]["spp"] == 4 and meta["views"][0]["spp"] == 4
     assert meta["noise_psnr_db_min"] is not None and meta["params"]["depth_offset_m"] == "0.0"
-    _, info = render_views("forest", [[0.0, 0.0, 0.75]], tiny, noise_target_db=25, cache=False,
-                           return_info=True, variant=variant)
+    trees = lfsim.Display.prototype().crop(32, 24, (1500, 600))        # trees and ground, not just sky
+    img, info = render_views("forest", [[0.0, 0.0, 0.75]], trees, noise_target_db=36, max_spp=256, cache=False,
+                             return_info=True, variant=variant)
     assert info.settings.integrator == "direct"
-    assert info.views[0]["noise_psnr_db"] >= 25 or info.views[0]["spp"] == info.settings.max_spp
+    assert np.std(img) > 0.02                                          # there is content to be noisy
+    noise, spp = info.views[0]["noise_psnr_db"], info.views[0]["spp"]
+    # ≈ 30 dB at the first round of 16 spp here: the target needs at least one doubling
+    assert noise is not None and spp > info.settings.spp_start
+    assert noise >= 36 or spp == info.settings.max_spp
 
 
 # --------------------------------------------------------------------------- cache
@@ -143,7 +148,8 @@ def test_cache_hit_returns_identical_data_without_rendering(variant, tiny, tmp_p
     np.testing.assert_array_equal(v1, v2)
     assert [v["spp"] for v in i2.views] == [v["spp"] for v in i1.views]
     # anything that changes the pixels misses: another eye, parameter, window, sample count
-    for kw in ({"params": {"depth_offset_m": -0.01}}, {"spp": 16}):
+    for kw in ({"params": {"depth_offset_m": -0.01}}, {"spp": 16}, {"integrator": "path", "max_depth": 3},
+               {"seed": 1}):
         with pytest.raises(AssertionError, match="rendered despite"):
             render_views("plane", eyes, tiny, cache=cache, variant=variant, **{"spp": 8, **kw})
     with pytest.raises(AssertionError, match="rendered despite"):
@@ -151,6 +157,24 @@ def test_cache_hit_returns_identical_data_without_rendering(variant, tiny, tmp_p
     with pytest.raises(AssertionError, match="rendered despite"):
         render_views("plane", eyes, lfsim.Display.prototype().crop(32, 24, (0, 0)), spp=8,
                      cache=cache, variant=variant)
+
+
+def test_interrupted_render_keeps_the_finished_views(variant, tiny, tmp_path):
+    """A run interrupted after its first view leaves that view cached; the rerun renders only
+    the rest and returns exactly what an uninterrupted run does."""
+    eyes = np.array([[-0.0325, 0.0, 0.75], [0.0325, 0.0, 0.75], [0.0, 0.02, 0.7]])
+    cache = RenderCache(tmp_path / "cache")
+
+    def stop_after_first(done, total, rec):
+        if done == 1:
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        render_views("plane", eyes, tiny, spp=4, cache=cache, variant=variant, progress=stop_after_first)
+    assert cache.info()["entries"] == 1
+    assert not [p for p in cache.folder.rglob("*") if p.is_file() and p.suffix != ".npz"]   # no temp files
+    again, info = render_views("plane", eyes, tiny, spp=4, cache=cache, variant=variant, return_info=True)
+    assert [v["cached"] for v in info.views] == [True, False, False]
+    np.testing.assert_array_equal(again, render_views("plane", eyes, tiny, spp=4, cache=False, variant=variant))
 
 
 def test_cache_key_covers_scene_bytes(variant, tmp_path):
@@ -264,6 +288,61 @@ def test_cli_render_tracked_and_conventional(variant, tmp_path, monkeypatch, cap
     assert "8 entries" in capsys.readouterr().out                # 2 + 6 views
     assert main(["cache", "--clear"]) == 0
     assert "removed 8 entries" in capsys.readouterr().out
+
+
+def test_cli_issue_spellings_units_and_report_in_meta(variant, tmp_path, monkeypatch):
+    """``--eye``/``--viewer``/``--ipd`` (the issue's spelling) are the cm options; ``WxH+C+R``
+    crops; the views file's meta holds the chosen settings and the achieved noise per view."""
+    from lfsim.cli import main
+    from lfsim.io import load_views, read_views_meta
+
+    monkeypatch.setenv("LFSIM_CACHE", str(tmp_path / "cache"))
+    a, b = tmp_path / "a.exr", tmp_path / "b.exr"
+    assert main(["render", "plane", "--viewer", "1,0,70", "--ipd", "6", "--crop", "16x12+300+400", "--spp", "4",
+                 "--out", str(a), "--quiet"]) == 0
+    assert main(["render", "plane", "--viewer-cm", "1,0,70", "--ipd-cm", "6", "--crop", "16,12,300,400",
+                 "--spp", "4", "--out", str(b), "--quiet"]) == 0
+    va, ea, da = load_views(a)
+    vb, eb, db = load_views(b)
+    np.testing.assert_allclose(ea, [[-0.02, 0, 0.70], [0.04, 0, 0.70]], atol=1e-12)      # cm → m
+    np.testing.assert_array_equal(va, vb)
+    assert da.window_offset == db.window_offset == (300, 400)
+    assert main(["render", "plane", "--eye", "0,0,75", "--eye", "2,1,60", "--crop", "8,8", "--spp", "2",
+                 "--no-cache", "--out", str(a), "--quiet"]) == 0
+    _, ea, _ = load_views(a)
+    np.testing.assert_allclose(ea, [[0, 0, 0.75], [0.02, 0.01, 0.60]], atol=1e-12)
+    meta = read_views_meta(b)
+    render = meta.get("meta", meta)["render"]
+    assert render["settings"]["integrator"] == "direct" and render["settings"]["reason"]
+    assert [v["spp"] for v in render["views"]] == [4, 4]
+    assert all(v["noise_psnr_db"] is None or v["noise_psnr_db"] > 10 for v in render["views"])
+    assert render["noise_psnr_db_min"] == min(v["noise_psnr_db"] for v in render["views"]
+                                              if v["noise_psnr_db"] is not None)
+
+
+def test_tracked_mode_renders_only_the_constrained_views(variant, tiny, monkeypatch):
+    """One Mitsuba render per eye and half (no dense light field): for N eyes, 2N calls, each
+    with a sensor at that eye whose film is the window; progress is reported per view."""
+    import mitsuba as mi
+
+    calls = []
+    real = mi.render
+
+    def counting(scene, sensor=None, **kw):
+        calls.append((np.array(sensor.world_transform().translation()).ravel().tolist(),
+                      tuple(int(v) for v in sensor.film().size())))
+        return real(scene, sensor=sensor, **kw)
+    monkeypatch.setattr(mi, "render", counting)
+    eyes = np.array([[-0.0325, 0.0, 0.75], [0.0325, 0.0, 0.75], [0.0, 0.01, 0.6]])
+    seen = []
+    views = render_views("plane", eyes, tiny, spp=4, cache=False, variant=variant,
+                         progress=lambda done, total, rec: seen.append((done, total, rec["spp"])))
+    assert views.shape == (3, 24, 32, 3)
+    assert len(calls) == 2 * len(eyes)
+    for k, (origin, size) in enumerate(calls):
+        np.testing.assert_allclose(origin, eyes[k // 2], atol=1e-6)
+        assert size == (32, 24)
+    assert seen == [(1, 3, 4), (2, 3, 4), (3, 3, 4)]
 
 
 @pytest.mark.parametrize("argv,msg", [

@@ -89,20 +89,34 @@ def test_marker_on_reference_plane_lands_on_same_pixel_from_every_eye(variant, t
     assert img[row, col, 0] == pytest.approx(math.pi * 0.3 ** 2, abs=0.03)
 
 
-@pytest.mark.parametrize("z", [-0.12, -0.03, 0.04, 0.10])
-def test_marker_at_depth_shows_predicted_parallax(variant, tmp_path, small_display, z):
-    d = small_display
+@pytest.mark.parametrize("z,offset", [(-0.12, None), (-0.03, None), (0.0, None), (0.04, None), (0.10, None),
+                                      (-0.08, (1700, 60)), (0.0, (1700, 60)), (0.05, (30, 1000))])
+def test_marker_at_depth_shows_predicted_parallax(variant, tmp_path, z, offset):
+    """Centroids to 0.05 px: at z = 0 the sub-pixel position itself (pixel centres on pixel
+    centres, for centred and corner windows, i.e. large principal-point offsets), and off it
+    the parallax the geometry predicts."""
+    d = lfsim.Display.prototype().crop(64, 48, offset)
     eyes = np.array([[-0.0325, 0.0, 0.75], [0.0325, 0.0, 0.75], [0.0, 0.02, 0.6], [0.03, -0.04, 0.7]])
-    # a marker near the window centre, radius 1.2 px: the box-filtered image's centroid is the
-    # centroid of the projected disk (a disk parallel to the display projects to a disk)
-    m = np.array([d.center_m[0] + 0.0007, d.center_m[1] - 0.0004, z])
+    # for a corner window the eyes stay 20 % of the way toward the panel centre: the marker
+    # stays in view while the frustum is strongly off-axis
+    eyes[:, :2] += 0.8 * np.asarray(d.center_m)
+    # a marker whose projections centre on the window (plus a sub-pixel offset), radius 1.2 px:
+    # the box-filtered image's centroid is the centroid of the projected disk (a disk parallel
+    # to the display projects to a disk); mean over eyes of e + (m − e)t = target, solved for m
+    t_all = eyes[:, 2] / (eyes[:, 2] - z)
+    target = np.asarray(d.center_m) + [0.0007, -0.0004]
+    mxy = (target - np.mean(eyes[:, :2] * (1 - t_all[:, None]), axis=0)) / t_all.mean()
+    m = np.array([mxy[0], mxy[1], z])
     scene = marker_scene(tmp_path, float(m[0]), float(m[1]), z, 1.2 * PP)
-    views = render_views(scene, eyes, d, spp=64, cache=False, variant=variant)
+    # 256 spp: the centroid's Monte Carlo error (≈ 10 partly covered edge pixels of σ ≈ 0.03)
+    # is ≈ 0.016 px, a third of the 0.05 px tolerance
+    views = render_views(scene, eyes, d, spp=256, cache=False, variant=variant)
     for e, img in zip(eyes, views):
         t = e[2] / (e[2] - z)                                  # ray e → m meets z = 0 at e + (m − e)t
         px, py = e[0] + (m[0] - e[0]) * t, e[1] + (m[1] - e[1]) * t
         u_pred = (px - d.center_m[0]) / PP + d.width / 2
         v_pred = -(py - d.center_m[1]) / PP + d.height / 2
+        assert 3 < u_pred < d.width - 3 and 3 < v_pred < d.height - 3      # the disk is fully in view
         u, v = centroid(img)
         assert abs(u - u_pred) < 0.05 and abs(v - v_pred) < 0.05, (e, z, (u, v), (u_pred, v_pred))
     # the two eyes 6.5 cm apart see the marker shifted by Δe·z/(e_z − z) (DESIGN.md §2)
@@ -137,7 +151,13 @@ def test_textured_plane_matches_analytic_raycast(variant, texture, z, offset):
                                  plane_center_m=(params["center_x_m"], params["center_y_m"]),
                                  plane_size_m=size, supersample=8)
     for i in range(len(eyes)):
-        assert psnr(views[i], ref[i]) > 35.0, f"eye {eyes[i]}"
+        p = psnr(views[i], ref[i])
+        assert p > 35.0, f"eye {eyes[i]}"                       # the issue's bar
+        # ... which alone would not catch a sub-pixel camera error on this smooth pattern: the
+        # reference against itself shifted by 0.5 / 0.25 / 0.1 px gives ≈ 53–58 / 59–64 / 67–72
+        # dB at these windows; the render matches to 71–77 dB at 64 spp, so 65 dB rejects any
+        # camera error of a quarter pixel or more
+        assert p > 65.0, f"eye {eyes[i]}: {p:.1f} dB"
         assert np.std(ref[i]) > 0.05                             # the pattern varies in the window
     # the reference is sensitive to a one-pixel shift: a wrong camera would fail by far
     assert psnr(views[0][:, 1:], ref[0][:, :-1]) < psnr(views[0], ref[0]) - 10

@@ -80,7 +80,7 @@ def test_assets_are_generated_on_demand_deterministically(tmp_path):
         shutil.copy(f, tmp_path / f.name)
     sf = load_scene_file(tmp_path / "forest.xml")
     made = sorted(p.name for p in tmp_path.rglob("*.ply"))
-    assert made == ["forest_crowns.ply", "forest_trunks.ply"]          # only what the scene needs
+    assert made == ["forest_crowns_v2.ply", "forest_trunks_v2.ply"]    # only what the scene needs
     for a in sf.assets:
         assert a.read_bytes() == (SCENES_DIR / a.relative_to(tmp_path)).read_bytes()
     assert not [p for p in tmp_path.rglob(".*tmp*")], "temporary files left behind"
@@ -98,11 +98,12 @@ def test_depth_offset_moves_the_whole_scene(variant, name):
         np.testing.assert_allclose(hi_b - hi_a, [0, 0, 0.1], atol=2e-5, err_msg=sa.id())
 
 
-@pytest.mark.parametrize("offset", [-0.75, 0.0, 0.3])
-@pytest.mark.parametrize("name", SCENES)
+@pytest.mark.parametrize("name,offset", [(n, o) for n in SCENES for o in (-0.75, 0.0, 0.3)]
+                         + [("forest", 0.5), ("forest", 0.75)])
 def test_scene_fills_the_panel(variant, name, offset):
     """Every ray through the panel from the central viewer and from a conventional view 55° off
-    axis hits the scene (no empty background), over the depth experiment's range of offsets."""
+    axis hits the scene (no empty background), over the depth experiment's range of offsets
+    (the forest, the depth experiment's scene, up to +0.75 m)."""
     import mitsuba as mi
 
     scene = load(name, depth_offset_m=offset)
@@ -116,6 +117,37 @@ def test_scene_fills_the_panel(variant, name, offset):
                         d=mi.Vector3f(*[d[:, k].astype(np.float32) for k in range(3)]))
         hit = np.array(scene.ray_intersect(rays).is_valid())
         assert hit.all(), f"{name} at offset {offset}, eye {eye}: {np.count_nonzero(~hit)} rays see nothing"
+
+
+def aabb_distance(point, shape):
+    """Distance from a point to a shape's axis-aligned bounding box (a lower bound of the
+    distance to the shape itself), metres."""
+    b = shape.bbox()
+    lo, hi = np.array(b.min, dtype=np.float64), np.array(b.max, dtype=np.float64)
+    return float(np.linalg.norm(np.maximum(0.0, np.maximum(lo - point, point - hi))))
+
+
+def test_forest_stays_in_front_of_the_viewer_over_the_depth_experiment(variant):
+    """Fig. 7 moves the forest from -0.75 to +0.75 m toward a viewer at 75 cm: no geometry may
+    come within 5 cm of the eyes (and no tree within 10 cm of the viewer's plane), at any offset."""
+    eyes = lfsim.eyes_from_head(VIEWER)
+    heads = [VIEWER, VIEWER + [0.1, 0.05, 0.0], VIEWER + [-0.15, -0.03, 0.0]]   # moving about a bit
+    for offset in np.linspace(-0.75, 0.75, 13):
+        scene = load("forest", depth_offset_m=float(offset))
+        for shape in scene.shapes():
+            for head in heads:
+                for e in lfsim.eyes_from_head(head):
+                    d = aabb_distance(e, shape)
+                    assert d >= 0.05, f"forest/{shape.id()} at offset {offset:+.3f} m: {d:.3f} m from eye {e}"
+            if not shape.id().startswith("env_"):
+                front = float(shape_points(shape)[:, 2].max())
+                assert front <= VIEWER[2] - 0.10 + 1e-6, (offset, shape.id(), front)
+                assert front == pytest.approx(-0.157 + offset, abs=0.01) or shape.id() == "trunks"
+    # the sweep is a rigid translation: the spread of the trees keeps its depth range
+    trees = np.concatenate([shape_points(s) for s in load("forest", depth_offset_m=0.75).shapes()
+                            if not s.id().startswith("env_")])
+    assert trees[:, 2].max() - trees[:, 2].min() > 0.7
+    assert eyes[:, 2].min() - trees[:, 2].max() > 0.15
 
 
 @pytest.mark.parametrize("name", SCENES)

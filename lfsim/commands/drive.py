@@ -18,6 +18,9 @@ Live::
 
 ``--headless`` renders into offscreen EGL framebuffers (no display needed); ``--dump DIR``
 then writes what each panel showed (PNG per panel and sub-frame of the last cycle).
+
+A session recorded with ``--record DIR`` is replayed ("what did the viewer see?") by
+``lfsim simulate --replay DIR`` (:func:`lfsim.driver.replay`).
 """
 
 from __future__ import annotations

@@ -8,8 +8,11 @@ Examples::
     lfsim render fairy --conventional --fov-deg 10 --views 8 --distance-cm 75 --crop 480,270 --out c.exr
 
 Eye positions are in centimetres (display frame: x right, y up, z toward the viewer, origin at
-the panel centre); the display is the paper's prototype panel, optionally cropped at native
-pitch. Render settings and the achieved noise go into the views file's meta.
+the panel centre); ``--eye``, ``--viewer`` and ``--ipd`` are accepted as the same options as
+``--eye-cm``, ``--viewer-cm`` and ``--ipd-cm`` (still centimetres). The display is the paper's
+prototype panel, optionally cropped at native pitch (``--crop W,H[,COL,ROW]`` in pixels, COL/ROW
+the window's top-left pixel; default centred). Render settings and the achieved noise go into
+the views file's meta.
 """
 
 from __future__ import annotations
@@ -36,8 +39,16 @@ def parse_triple(text: str) -> list[float]:
 
 
 def parse_crop(text: str) -> list[int]:
-    """``"W,H[,COL,ROW]"`` → ints."""
-    vals = _floats(text, (2, 4), "--crop W,H[,COL,ROW]")
+    """``"W,H[,COL,ROW]"`` (or ``"WxH[+COL+ROW]"``, as ``lfsim drive --crop``) → ints, pixels."""
+    t = text.strip()
+    if "x" in t.lower():                       # WxH[+COL+ROW]
+        size, _, rest = t.lower().partition("+")
+        t = ",".join(size.split("x") + ([*rest.split("+")] if rest else []))
+    try:
+        vals = _floats(t, (2, 4), "--crop W,H[,COL,ROW]")
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"--crop: expected W,H[,COL,ROW] or WxH[+COL+ROW] pixels, "
+                                         f"got {text!r}") from None
     if any(v != int(v) for v in vals):
         raise argparse.ArgumentTypeError(f"--crop: pixel counts must be integers, got {text!r}")
     return [int(v) for v in vals]
@@ -76,13 +87,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scene", help="scene name (glasses, fairy, forest, plane) or XML path")
     eyes = p.add_mutually_exclusive_group(required=True)
-    eyes.add_argument("--eye-cm", type=parse_triple, action="append", metavar="X,Y,Z",
-                      help="an eye point in cm (repeat for several views)")
-    eyes.add_argument("--viewer-cm", type=parse_triple, metavar="X,Y,Z",
-                      help="head centre in cm: renders the two eyes (--ipd-cm apart)")
+    eyes.add_argument("--eye-cm", "--eye", dest="eye_cm", type=parse_triple, action="append", metavar="X,Y,Z",
+                      help="an eye point in cm (repeat for several views); --eye is the same option")
+    eyes.add_argument("--viewer-cm", "--viewer", dest="viewer_cm", type=parse_triple, metavar="X,Y,Z",
+                      help="head centre in cm: renders the two eyes (--ipd-cm apart); --viewer is the same option")
     eyes.add_argument("--conventional", action="store_true",
                       help="render the view grid of a conventional display (--fov-deg, --views, --distance-cm)")
-    p.add_argument("--ipd-cm", type=float, default=6.5, help="interpupillary distance, cm (default 6.5)")
+    p.add_argument("--ipd-cm", "--ipd", dest="ipd_cm", type=float, default=6.5,
+                   help="interpupillary distance, cm (default 6.5); --ipd is the same option")
     p.add_argument("--cone-radius-cm", type=float, default=0.0,
                    help="tracked: also render N-1 points on a circle of this radius around each eye (view cone)")
     p.add_argument("--cone-points", type=int, default=5, help="tracked: points per view cone, the eye included (default 5)")
@@ -90,7 +102,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--views", type=parse_views, metavar="NH[xNV]", help="conventional: number of views")
     p.add_argument("--distance-cm", type=float, default=75.0, help="conventional: viewing distance, cm (default 75)")
     p.add_argument("--crop", type=parse_crop, metavar="W,H[,COL,ROW]",
-                   help="render a W×H window of the prototype panel at native pitch (default: centred)")
+                   help="render a W×H pixel window of the prototype panel at native pitch, top-left pixel "
+                        "COL,ROW (default: centred); WxH[+COL+ROW] is accepted too")
     p.add_argument("--spp", type=int, help="fixed samples per pixel (default: adaptive)")
     p.add_argument("--noise-db", type=float, help="adaptive sampling: target noise PSNR, dB (default 40)")
     p.add_argument("--max-spp", type=int, help="adaptive sampling: most samples per pixel (default 1024)")

@@ -5,7 +5,9 @@ Independent of the window system: a :class:`Player` drives any backend with
 
 Timing model (``docs/driver.md``): frame ``n`` is due at ``t0 + n/fps``; the engine renders it,
 then (without vsync) waits for the deadline, and takes that moment as its presentation (with
-vsync the buffer swap blocks until the vertical blank instead). The player shows
+vsync the buffer swap blocks until the vertical blank instead, ``t0`` is the first swap's
+return, and a swap that returns more than half a period early — vsync not in effect, as under
+a virtual X server — is followed by a wait for the deadline, so playback never races). The player shows
 sub-frame ``t = n mod T`` of the *current* set on both panels in the same frame. A submitted
 set is uploaded into the slot that is not on screen as soon as the engine's thread sees it,
 and becomes current only at the next cycle boundary (before a frame with t = 0), so a cycle
@@ -255,15 +257,26 @@ class Player:
         if cur is None:
             return False
         t = self._t
-        now = self.clock()
-        if self._anchor is None:
-            self._anchor = (self._frame, now)
-        deadline = self._anchor[1] + (self._frame - self._anchor[0]) * self.period_s
+        vsync = bool(getattr(self.backend, "vsync", False))
+        if self._anchor is None and not vsync:
+            self._anchor = (self._frame, self.clock())
+        # with vsync the schedule is anchored at the first swap's return (a vertical blank), so
+        # the phase of the blank within a period is not mistaken for lateness
+        deadline = None if self._anchor is None else \
+            self._anchor[1] + (self._frame - self._anchor[0]) * self.period_s
         self.backend.present(self._shown_slot, t)        # render (+ swap: blocks for vblank with vsync)
         self.clock.tick()
-        if self.paced and not getattr(self.backend, "vsync", False):
-            self.clock.sleep_until(deadline)              # headless / no vsync: hold until the deadline
+        if self.paced and deadline is not None:
+            if not vsync:
+                self.clock.sleep_until(deadline)          # headless / no vsync: hold until the deadline
+            elif self.clock() < deadline - 0.5 * self.period_s:
+                # the swap returned half a period early: vsync is not in effect (a virtual X
+                # server, a driver override); pace by the clock instead of racing through
+                self.clock.sleep_until(deadline)
         shown = self.clock()
+        if deadline is None:
+            self._anchor = (self._frame, shown)
+            deadline = shown
         st = self.stats
         if self._last_present is not None:
             st.intervals.append(shown - self._last_present)

@@ -103,17 +103,20 @@ class OpentrackUDP(Tracker):
                 time.sleep(0.01)
                 continue
             t = time.perf_counter()
-            self.datagrams += 1
             try:
                 pose = parse_packet(data)
             except ValueError as exc:
                 msg = str(exc)
                 self._reject(msg.split(":", 1)[0], msg)
-                continue
-            self._accept(self.calibration.to_display(pose), t, t)
+            else:
+                self._accept(self.calibration.to_display(pose), t, t)
+            # counted only once the datagram is fully processed, so that wait_for(n) returning
+            # True means the n-th datagram's pose (or its rejection) is already visible to poll()
+            self.datagrams += 1
 
     def wait_for(self, count: int, timeout_s: float = 2.0) -> bool:
-        """Block until ``count`` datagrams (valid or not) arrived, at most ``timeout_s``; True if they did."""
+        """Block until ``count`` datagrams (valid or not) arrived and were processed, at most
+        ``timeout_s``; True if they did (bounded: tests never hang on a lost datagram)."""
         end = time.perf_counter() + timeout_s
         while self.datagrams < count and time.perf_counter() < end:
             time.sleep(0.002)
