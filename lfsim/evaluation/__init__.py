@@ -1,0 +1,21 @@
+"""Experiments as data, resumable Dask sweeps, and the figure families of ``lfsim figures``.
+
+* :mod:`.config` — load/validate the TOML experiment files in ``evaluation/`` (``[quick]`` overrides);
+* :mod:`.sweep` — :func:`run_sweep` on ``dask.distributed`` with a per-case result store;
+* :mod:`.cases` — case functions (factorize / tracked sequence / stack-rung cost) run by workers;
+* :mod:`.figures` — figure families (config → cases → sweep → figure + CSV + JSON).
+"""
+
+from .config import Experiment, find_experiments, load_experiment, validate_config
+from .sweep import CaseStore, SweepError, case_key, run_sweep
+
+__all__ = ["Experiment", "load_experiment", "find_experiments", "validate_config",
+           "CaseStore", "SweepError", "case_key", "run_sweep", "run_experiment", "RunContext", "FAMILIES"]
+
+
+def __getattr__(name):
+    if name in ("run_experiment", "RunContext", "FAMILIES"):
+        from . import figures
+
+        return getattr(figures, name)
+    raise AttributeError(f"module 'lfsim.evaluation' has no attribute {name!r}")

@@ -1,0 +1,376 @@
+"""Case functions: one independent unit of a sweep, from a JSON case dict to a result dict.
+
+A case holds everything needed to reproduce it (scene, display window, viewers, factorization
+settings, stack model rung, what to evaluate) in the units of the experiment files (cm, degrees)
+and is the key of its stored result (:mod:`lfsim.evaluation.sweep`). The functions here run on
+Dask workers, so they import the heavy parts of lfsim inside.
+
+Case kinds (``case["kind"]``):
+
+``"factorize"``
+    Targets for the constrained eye points (tracked viewer or a conventional view grid),
+    factorize, re-render through the stack model rung at the evaluation eyes, PSNR.
+``"sequence"``
+    A moving head: cold start on frame 0, then ``k`` warm-started iterations per frame; PSNR per
+    frame and the flicker a viewer sees when the masks switch.
+``"rung_cost"``
+    One factorization, then the time and PSNR of every stack model rung.
+
+All results carry ``psnr_db`` (mean over evaluation views), the β used (lfsim and paper
+convention) and the perceived brightness, and ``wall_s``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+__all__ = ["run_case", "CASE_KINDS", "clean_scene", "SCENE_KEYS", "case_display", "case_eyes", "case_targets", "head_at_angle",
+           "conventional_views_for_fov", "beta_of", "base_case"]
+
+
+# ----------------------------------------------------------------------------- building blocks
+#: Scene keys that matter per target source (others are dropped from a case, so that e.g. a
+#: ``[quick]`` switch to synthetic targets does not carry render settings into the case key).
+SCENE_KEYS = {
+    "synthetic": ("source", "depths_cm", "depth_offset_cm", "center_cm", "seed", "edges"),
+    "constant": ("source", "value"),
+    "render": ("source", "name", "depth_offset_cm", "center_cm", "spp", "noise_target_db"),
+}
+
+
+def clean_scene(scene: dict) -> dict:
+    """The keys of a ``scene`` table that its source uses."""
+    keep = SCENE_KEYS.get(scene.get("source", "synthetic"), tuple(scene))
+    return {k: v for k, v in scene.items() if k in keep}
+
+
+def base_case(cfg: dict, *, kind: str = "factorize") -> dict:
+    """A case dict from an experiment config's tables (scene/display/viewer/factorize/stack/...)."""
+    case = {"kind": kind}
+    for sec in ("scene", "display", "viewer", "factorize", "stack", "conventional"):
+        if cfg.get(sec):
+            case[sec] = dict(cfg[sec])
+    if "scene" in case:
+        case["scene"] = clean_scene(case["scene"])
+    case.setdefault("mode", "tracked")
+    return case
+
+
+def case_display(case: dict):
+    """The native-pitch :class:`lfsim.Display` window of a case."""
+    from .config import display_from_config
+
+    return display_from_config(case.get("display", {}))
+
+
+def head_at_angle(angle_deg: float, distance_cm: float = 75.0, vangle_deg: float = 0.0) -> list[float]:
+    """A head centre (cm) on a sphere about the display centre, ``angle_deg`` right of the normal."""
+    a, b = math.radians(angle_deg), math.radians(vangle_deg)
+    return [distance_cm * math.sin(a) * math.cos(b), distance_cm * math.sin(b),
+            distance_cm * math.cos(a) * math.cos(b)]
+
+
+def conventional_views_for_fov(fov_deg: float, *, views_min: int = 8, views_max: int = 216,
+                               fov_min: float = 5.0, fov_max: float = 110.0) -> int:
+    """The paper's Fig. 6(b) rule: views grow linearly from 8 at 5° to 216 at 110°."""
+    f = (float(fov_deg) - fov_min) / (fov_max - fov_min)
+    return max(1, int(round(views_min + f * (views_max - views_min))))
+
+
+def viewer_eyes(viewer: dict) -> np.ndarray:
+    """The two eye centres ``(2, 3)`` metres of a ``viewer`` table (head facing the display centre)."""
+    from ..geometry import eyes_from_head
+
+    head = np.asarray(viewer.get("head_cm", [0.0, 0.0, viewer.get("distance_cm", 75.0)]), float) / 100.0
+    yaw = -math.degrees(math.atan2(head[0], head[2]))      # eye line ⟂ to the line of sight
+    return eyes_from_head(head, viewer.get("ipd_cm", 6.5) / 100.0, yaw_deg=yaw)
+
+
+def case_eyes(case: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(constrained eye points, evaluation eye points), both ``(N, 3)`` metres.
+
+    Tracked: the constrained points are the two eyes (plus ``views_per_eye − 1`` points on a cone
+    of ``cone_radius_cm`` around each); evaluation at the eyes, shifted by ``evaluate.offset_cm``
+    (tracking error / latency). Conventional: the view grid of ``[conventional]`` at
+    ``viewer.distance_cm``; evaluation at every view.
+    """
+    from ..geometry import cone_points, conventional_eyes
+
+    viewer = case.get("viewer", {})
+    if case.get("mode", "tracked") == "conventional":
+        conv = case.get("conventional", {})
+        fov = (conv.get("fov_deg", 10.0), conv.get("vfov_deg", 0.0))
+        views = (conv.get("views", 8), conv.get("vviews", 1))
+        eyes = conventional_eyes(fov, views, viewer.get("distance_cm", 75.0) / 100.0)
+        ev = eyes
+    else:
+        eyes2 = viewer_eyes(viewer)
+        n = int(viewer.get("views_per_eye", 1))
+        if n > 1:
+            r = viewer.get("cone_radius_cm", 0.35) / 100.0
+            eyes = np.concatenate([cone_points(e, r, n) for e in eyes2])
+        else:
+            eyes = eyes2
+        ev = eyes2
+    evaluate = case.get("evaluate", {})
+    if "heads_cm" in evaluate:                 # evaluate at other viewers' eyes (e.g. outside the cone)
+        ev = np.concatenate([viewer_eyes({**viewer, "head_cm": h}) for h in evaluate["heads_cm"]])
+    off = np.asarray(evaluate.get("offset_cm", [0.0, 0.0, 0.0]), float) / 100.0
+    return eyes, ev + off[None, :]
+
+
+def case_targets(scene: dict, eyes, display) -> np.ndarray:
+    """Target views ``(N, H, W, 3)`` float32 linear of a ``scene`` table for the given eyes."""
+    src = scene.get("source", "synthetic")
+    offset = scene.get("depth_offset_cm", 0.0)
+    if src == "synthetic":
+        from ..synthetic import planes_views
+
+        depths = [(d + offset) / 100.0 for d in scene.get("depths_cm", [-3.0, 0.0, 2.0])]
+        return planes_views(eyes, display, depths_m=depths, seed=int(scene.get("seed", 0)),
+                            edges=bool(scene.get("edges", False)))
+    if src == "constant":
+        value = float(scene.get("value", 0.5))
+        return np.full((len(eyes),) + display.shape + (3,), value, np.float32)
+    if src == "render":
+        from .. import render_views
+
+        kw = {}
+        if "spp" in scene:
+            kw["spp"] = int(scene["spp"])
+        if "noise_target_db" in scene:
+            kw["noise_target_db"] = float(scene["noise_target_db"])
+        params = {"depth_offset_m": offset / 100.0} if "depth_offset_cm" in scene else {}
+        return np.asarray(render_views(scene.get("name", "glasses"), eyes, display, params=params, **kw),
+                          dtype=np.float32)
+    raise ValueError(f"scene.source: unknown source {src!r} (synthetic, constant, render)")
+
+
+def beta_of(fact: dict, rank: int) -> tuple[float, float]:
+    """(lfsim β, paper β) of a ``factorize`` table: ``beta`` wins over ``beta_paper`` (default 0.5)."""
+    from ..masks import beta_from_paper, beta_to_paper
+
+    if "beta" in fact:
+        return float(fact["beta"]), beta_to_paper(float(fact["beta"]), rank)
+    bp = float(fact.get("beta_paper", 0.5))
+    return beta_from_paper(bp, rank), bp
+
+
+def _init_masks(kind: str, rank: int, display, eyes, beta: float):
+    from ..masks import Masks
+
+    if kind in (None, "random"):
+        return None
+    value = {"ones": 1.0, "half": 0.5, "zeros": 0.0, "tiny": 1e-6}[kind]
+    arr = np.full((rank,) + display.shape + (3,), value, np.float32)
+    return Masks(front=arr, rear=arr.copy(), display=display, eyes=eyes, beta=beta, method="init")
+
+
+def perceive(masks, eyes, display, model: str):
+    """Perceived views ``(N, H, W, 3)`` of ``masks`` at ``eyes`` through stack model ``model``."""
+    if model in (None, "", "ideal"):
+        from ..factorize import reconstruct
+
+        return np.asarray(reconstruct(masks, eyes, display), np.float32)
+    from ..stack import simulate
+
+    return np.asarray(simulate(masks, eyes, display, model=model), np.float32)
+
+
+def score(perceived, target, eyes, display, beta: float) -> list[float]:
+    """PSNR (dB) per view over the rays that reach both layers (peak 1, perceived/β vs. target)."""
+    from ..metrics import psnr_per_view
+    from ..weights import tracked_weights
+
+    w = tracked_weights(eyes, display)
+    return [float(v) for v in psnr_per_view(perceived, target, beta=beta, weights=w)]
+
+
+def _mean_db(values) -> float:
+    """Mean of per-view PSNRs (dB), ignoring views without constrained rays (NaN); +inf if all perfect."""
+    v = np.asarray(values, dtype=float)
+    v = v[~np.isnan(v)]
+    if v.size == 0:
+        return float("nan")
+    if np.all(np.isinf(v) & (v > 0)):
+        return float("inf")
+    return float(np.mean(v))
+
+
+def _targets_at(ev, eyes, targets, scene, display):
+    """Targets at the evaluation eyes: reuse the constrained ones where the points coincide."""
+    idx = []
+    for e in ev:
+        hit = np.nonzero(np.all(np.abs(eyes - e[None, :]) < 1e-12, axis=1))[0]
+        if not hit.size:
+            return case_targets(scene, ev, display)
+        idx.append(int(hit[0]))
+    return targets[idx]
+
+
+def _history(result) -> dict:
+    """Per-iteration lists (iteration, energy, psnr_db, seconds) plus ``initial_energy``."""
+    hist = list(getattr(result, "history", []) or [])
+    keys = ("iteration", "energy", "psnr_db", "seconds")
+
+    def num(v):
+        return float("nan") if v is None else float(v)
+
+    out = {k: [num(h.get(k)) for h in hist] for k in keys}
+    out["initial_energy"] = num(getattr(result, "initial_energy", float("nan")))
+    return out
+
+
+def _nz(eyes, display) -> int:
+    from ..weights import tracked_weights
+
+    return int(tracked_weights(eyes, display).nz)
+
+
+# ----------------------------------------------------------------------------- case kinds
+def factorize_case(case: dict) -> dict:
+    """Targets → factorize → perceived views through the stack → PSNR (see module docstring)."""
+    from ..factorize import factorize
+    from ..geometry import perceived_fov_deg
+
+    display = case_display(case)
+    eyes, ev = case_eyes(case)
+    fact = case.get("factorize", {})
+    rank = int(fact.get("rank", 4))
+    beta, beta_paper = beta_of(fact, rank)
+    model = case.get("stack", {}).get("model", "ideal")
+    scene = case.get("scene", {})
+    t0 = time.perf_counter()
+    targets = case_targets(scene, eyes, display)
+    t_target = time.perf_counter() - t0
+    init = _init_masks(fact.get("init"), rank, display, eyes, beta)
+    t_compile = 0.0
+    if case.get("warmup"):
+        # same shapes, 2 iterations: compiles (and caches) the kernels so the timed run measures iterations only
+        t0 = time.perf_counter()
+        factorize(targets, eyes, display, rank=rank, beta=beta, iterations=2, method=fact.get("method", "exact"),
+                  init=init, seed=int(fact.get("seed", 0)))
+        t_compile = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    res = factorize(targets, eyes, display, rank=rank, beta=beta, iterations=int(fact.get("iterations", 50)),
+                    method=fact.get("method", "exact"), init=init, seed=int(fact.get("seed", 0)))
+    t_fact = time.perf_counter() - t0
+    masks = res.masks
+    ev_targets = _targets_at(ev, eyes, targets, scene, display)
+    t0 = time.perf_counter()
+    perceived = perceive(masks, ev, display, model)
+    t_sim = time.perf_counter() - t0
+    finite = bool(np.all(np.isfinite(perceived)))
+    per_view = score(np.nan_to_num(perceived), ev_targets, ev, display, beta) if finite else [float("nan")] * len(ev)
+    out = {
+        "psnr_db": _mean_db(per_view),
+        "psnr_views_db": per_view,
+        "beta": beta, "beta_paper": beta_paper, "rank": rank,
+        "perceived_mean": float(np.nanmean(perceived)),
+        "target_mean": float(np.mean(ev_targets)),
+        "views": int(len(eyes)),
+        "nz": _nz(eyes, display),
+        "fov_deg": list(perceived_fov_deg(ev, display)),
+        "history": _history(res),
+        "masks_finite": bool(np.all(np.isfinite(masks.front)) and np.all(np.isfinite(masks.rear))),
+        "perceived_finite": finite,
+        "seconds": {"targets": t_target, "factorize": t_fact, "simulate": t_sim, "warmup": t_compile},
+        "wall_s": t_target + t_fact + t_sim,
+    }
+    keep = case.get("keep", [])
+    arrays = {}
+    if "perceived" in keep:
+        arrays["perceived"] = perceived.astype(np.float32)
+        arrays["targets"] = ev_targets.astype(np.float32)
+        arrays["eval_eyes"] = ev
+    if "masks" in keep:
+        arrays["front"] = masks.front
+        arrays["rear"] = masks.rear
+    if arrays:
+        out["arrays"] = arrays
+    return out
+
+
+def sequence_case(case: dict) -> dict:
+    """A head moving along ``path_cm`` (x from, to) over ``frames``; ``k`` warm iterations per frame."""
+    from ..factorize import factorize
+
+    display = case_display(case)
+    seq = {"path_cm": [-10.0, 10.0], "frames": 10, "k": 5, **case.get("sequence", {})}
+    fact = case.get("factorize", {})
+    rank = int(fact.get("rank", 4))
+    beta, beta_paper = beta_of(fact, rank)
+    model = case.get("stack", {}).get("model", "ideal")
+    scene = case.get("scene", {})
+    viewer = dict(case.get("viewer", {}))
+    z = viewer.get("distance_cm", 75.0)
+    xs = np.linspace(seq["path_cm"][0], seq["path_cm"][1], int(seq["frames"]))
+    lag = int(seq.get("latency_frames", 0))
+    psnrs, flicker, secs = [], [], []
+    masks = None
+    prev_masks = None
+    for f, x in enumerate(xs):
+        viewer["head_cm"] = [float(x), 0.0, float(z)]
+        eyes_now = viewer_eyes(viewer)
+        # with latency the masks are optimised for where the head was ``lag`` frames ago
+        vx = dict(viewer, head_cm=[float(xs[max(0, f - lag)]), 0.0, float(z)])
+        eyes_opt = viewer_eyes(vx)
+        targets = case_targets(scene, eyes_opt, display)
+        cold = masks is None or bool(seq.get("cold", False))
+        k = int(seq.get("cold_iterations", 50)) if cold else int(seq["k"])
+        t0 = time.perf_counter()
+        res = factorize(targets, eyes_opt, display, rank=rank, beta=beta, iterations=k,
+                        method=fact.get("method", "exact"), init=None if cold else masks,
+                        seed=int(fact.get("seed", 0)), history_psnr=False)
+        secs.append(time.perf_counter() - t0)
+        prev_masks, masks = masks, res.masks
+        target_now = targets if lag == 0 else case_targets(scene, eyes_now, display)
+        perceived = perceive(masks, eyes_now, display, model)
+        psnrs.append(_mean_db(score(perceived, target_now, eyes_now, display, beta)))
+        if prev_masks is not None:
+            # what the viewer sees change at the mask swap, at the same eye position
+            before = perceive(prev_masks, eyes_now, display, model)
+            flicker.append(float(np.mean(np.abs(perceived - before)) / max(beta, 1e-12)))
+    return {"psnr_frames_db": psnrs, "flicker": flicker, "frame_seconds": secs,
+            "head_x_cm": xs.tolist(), "beta": beta, "beta_paper": beta_paper, "rank": rank,
+            "psnr_db": float(np.mean(psnrs[1:])) if len(psnrs) > 1 else psnrs[0],
+            "wall_s": float(np.sum(secs))}
+
+
+def rung_cost_case(case: dict) -> dict:
+    """Factorize once (ideal model), then time and score each stack model rung at the eyes."""
+    from ..factorize import factorize
+
+    display = case_display(case)
+    eyes, ev = case_eyes(case)
+    fact = case.get("factorize", {})
+    rank = int(fact.get("rank", 4))
+    beta, beta_paper = beta_of(fact, rank)
+    targets = case_targets(case.get("scene", {}), eyes, display)
+    res = factorize(targets, eyes, display, rank=rank, beta=beta, iterations=int(fact.get("iterations", 50)),
+                    method=fact.get("method", "exact"), seed=int(fact.get("seed", 0)))
+    rows = []
+    for model in case["models"]:
+        perceive(res.masks, ev, display, model)              # warm-up (tables, JIT)
+        t0 = time.perf_counter()
+        perceived = perceive(res.masks, ev, display, model)
+        dt = time.perf_counter() - t0
+        ev_targets = _targets_at(ev, eyes, targets, case.get("scene", {}), display)
+        rows.append({"model": model, "seconds": dt,
+                     "psnr_db": _mean_db(score(perceived, ev_targets, ev, display, beta))})
+    return {"rungs": rows, "beta": beta, "beta_paper": beta_paper, "rank": rank}
+
+
+#: Registered case kinds.
+CASE_KINDS = {"factorize": factorize_case, "sequence": sequence_case, "rung_cost": rung_cost_case}
+
+
+def run_case(case: dict) -> dict:
+    """Dispatch a case to its kind's function (the function sweeps hand to Dask)."""
+    kind = case.get("kind", "factorize")
+    if kind not in CASE_KINDS:
+        raise ValueError(f"case kind {kind!r} unknown (known: {', '.join(CASE_KINDS)})")
+    return CASE_KINDS[kind](case)

@@ -1,0 +1,416 @@
+"""Experiments as data: load and validate the TOML experiment configs in ``evaluation/``.
+
+An experiment file describes one figure: which figure family draws it (``figure``), the scene,
+the display window, the viewers, the factorization settings, the stack model rung and the sweep
+axes. A ``[quick]`` table holds overrides (same structure, dotted keys allowed) that make a
+reduced version run in minutes on 2 cores: ``load_experiment(path, quick=True)`` deep-merges it
+over the rest.
+
+Example (``evaluation/fig6a.toml``)::
+
+    figure = "rank"
+    title = "PSNR vs. rank, tracked display"
+
+    [scene]
+    source = "synthetic"          # analytic textured planes (lfsim.synthetic) or "render"
+    depths_cm = [-4.0, 0.0, 5.0]
+
+    [display]
+    crop = [480, 270]             # native-pitch window of the prototype panel
+
+    [factorize]
+    iterations = 100
+    beta_paper = 0.5              # the paper's β (sum convention); lfsim β = β_paper / T
+
+    [sweep]
+    ranks = [1, 2, 3, 4, 5, 6, 7, 8]
+
+    [quick]
+    display.crop = [160, 90]
+    factorize.iterations = 30
+
+Every key is checked against :data:`SCHEMA`: an unknown key, a wrong type or an out-of-range
+value raises ``ValueError`` naming the file, the table and the key. Non-SI keys carry a unit
+suffix (``_cm``, ``_deg``, ``_ms``); :func:`display_from_config` and friends convert to metres.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+try:
+    import tomllib
+except ModuleNotFoundError:       # Python 3.10: the tomli backport (a dependency there)
+    import tomli as tomllib
+
+__all__ = [
+    "Experiment",
+    "SCHEMA",
+    "EXPERIMENTS_DIR",
+    "load_experiment",
+    "find_experiments",
+    "validate_config",
+    "deep_merge",
+    "display_from_config",
+]
+
+#: Where the experiment configs live (the repository's top-level ``evaluation/``).
+EXPERIMENTS_DIR = Path(__file__).resolve().parents[2] / "evaluation"
+
+
+# ----------------------------------------------------------------------------- the schema
+# A key's spec is (type, constraint) with type one of: "int", "float", "str", "bool", "list[int]",
+# "list[float]", "list[str]", "list[table]", "table" (free-form), or a nested dict (a sub-table).
+# Constraints: None, ("min", x) (>= x), ("gt", x) (> x), ("choices", (...)), ("len", n).
+def _spec(t, c=None):
+    return (t, c)
+
+
+_SCENE = {
+    "source": _spec("str", ("choices", ("synthetic", "render", "constant"))),
+    "name": _spec("str"),
+    "depths_cm": _spec("list[float]"),
+    "depth_offset_cm": _spec("float"),
+    "center_cm": _spec("float"),
+    "value": _spec("float", ("min", 0.0)),
+    "edges": _spec("bool"),
+    "seed": _spec("int", ("min", 0)),
+    "spp": _spec("int", ("min", 1)),
+    "noise_target_db": _spec("float", ("gt", 0.0)),
+}
+_DISPLAY = {
+    "base": _spec("str", ("choices", ("prototype",))),
+    "crop": _spec("list[int]", ("len", 2)),
+    "offset": _spec("list[int]", ("len", 2)),
+}
+_VIEWER = {
+    "distance_cm": _spec("float", ("gt", 0.0)),
+    "ipd_cm": _spec("float", ("gt", 0.0)),
+    "head_cm": _spec("list[float]", ("len", 3)),
+    "views_per_eye": _spec("int", ("min", 1)),
+    "cone_radius_cm": _spec("float", ("min", 0.0)),
+}
+_FACTORIZE = {
+    "method": _spec("str"),
+    "iterations": _spec("int", ("min", 1)),
+    "rank": _spec("int", ("min", 1)),
+    "beta_paper": _spec("float", ("gt", 0.0)),
+    "beta": _spec("float", ("gt", 0.0)),
+    "seed": _spec("int", ("min", 0)),
+    "init": _spec("str", ("choices", ("random", "ones", "half", "zeros", "tiny"))),
+}
+_STACK = {
+    "model": _spec("str"),
+}
+_CONVENTIONAL = {
+    "fov_deg": _spec("float", ("min", 0.0)),
+    "vfov_deg": _spec("float", ("min", 0.0)),
+    "views": _spec("int", ("min", 1)),
+    "vviews": _spec("int", ("min", 1)),
+}
+_EVALUATE = {
+    "offset_cm": _spec("list[float]", ("len", 3)),
+}
+_SEQUENCE = {
+    "path_cm": _spec("list[float]", ("len", 2)),
+    "frames": _spec("int", ("min", 2)),
+    "k": _spec("int", ("min", 1)),
+    "cold_iterations": _spec("int", ("min", 1)),
+    "latency_frames": _spec("int", ("min", 0)),
+    "cold": _spec("bool"),
+}
+_SWEEP = {
+    "ranks": _spec("list[int]"),
+    "fovs_deg": _spec("list[float]"),
+    "views_min": _spec("int", ("min", 1)),
+    "views_max": _spec("int", ("min", 1)),
+    "depth_offsets_cm": _spec("list[float]"),
+    "show_depths_cm": _spec("list[float]"),
+    "show_rank": _spec("int", ("min", 1)),
+    "configs": _spec("list[table]"),
+    "methods": _spec("list[str]"),
+    "crops": _spec("list[table]"),
+    "models": _spec("list[str]"),
+    "seeds": _spec("list[int]"),
+    "k_iterations": _spec("list[int]"),
+    "frames": _spec("int", ("min", 2)),
+    "path_cm": _spec("list[float]", ("len", 2)),
+    "cold_iterations": _spec("int", ("min", 1)),
+    "cases": _spec("list[table]"),
+    "positions_deg": _spec("list[float]"),
+    "target_fov_deg": _spec("list[float]", ("len", 2)),
+    "columns": _spec("int", ("min", 1)),
+    "view_sets_cm": _spec("list[table]"),
+    "resolution": _spec("list[int]", ("len", 2)),
+}
+
+#: The schema every experiment file is validated against (top level and tables).
+SCHEMA = {
+    "figure": _spec("str"),
+    "title": _spec("str"),
+    "caption": _spec("str"),
+    "scene": _SCENE,
+    "display": _DISPLAY,
+    "viewer": _VIEWER,
+    "factorize": _FACTORIZE,
+    "stack": _STACK,
+    "conventional": _CONVENTIONAL,
+    "sweep": _SWEEP,
+    "evaluate": _EVALUATE,
+    "sequence": _SEQUENCE,
+}
+
+#: Keys a case table in ``sweep.configs`` / ``sweep.cases`` may override, per section.
+CASE_SECTIONS = ("scene", "viewer", "factorize", "stack", "conventional", "evaluate", "sequence")
+#: Viewing modes a case may name with ``mode = "..."``.
+MODES = ("tracked", "conventional", "sequence")
+
+
+def _type_ok(value, t) -> bool:
+    if t == "int":
+        return isinstance(value, int) and not isinstance(value, bool)
+    if t == "float":
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if t == "str":
+        return isinstance(value, str)
+    if t == "bool":
+        return isinstance(value, bool)
+    if t == "table":
+        return isinstance(value, dict)
+    if t.startswith("list["):
+        inner = t[5:-1]
+        return isinstance(value, list) and all(_type_ok(v, inner) for v in value)
+    raise AssertionError(t)
+
+
+def _check_value(value, spec, where: str) -> None:
+    t, c = spec
+    if not _type_ok(value, t):
+        raise ValueError(f"{where}: expected {t}, got {type(value).__name__} {value!r}")
+    vals = value if isinstance(value, list) else [value]
+    if t in ("float", "list[float]"):
+        for v in vals:
+            if not math.isfinite(float(v)):
+                raise ValueError(f"{where}: value {v!r} is not finite")
+    if c is None:
+        return
+    kind, arg = c
+    if kind == "len" and len(value) != arg:
+        raise ValueError(f"{where}: expected {arg} values, got {len(value)} ({value!r})")
+    for v in vals:
+        if kind == "min" and v < arg:
+            raise ValueError(f"{where}: value {v!r} must be >= {arg}")
+        if kind == "gt" and v <= arg:
+            raise ValueError(f"{where}: value {v!r} must be > {arg}")
+        if kind == "choices" and v not in arg:
+            raise ValueError(f"{where}: {v!r} is not one of {list(arg)}")
+
+
+def _validate_table(d: dict, schema: dict, where: str) -> None:
+    for key, value in d.items():
+        if key not in schema:
+            raise ValueError(f"{where}: unknown key {key!r} (known: {', '.join(sorted(schema))})")
+        spec = schema[key]
+        if isinstance(spec, dict):
+            if not isinstance(value, dict):
+                raise ValueError(f"{where}: {key!r} must be a table, got {type(value).__name__}")
+            _validate_table(value, spec, f"{where}.{key}")
+        else:
+            _check_value(value, spec, f"{where} key {key!r}")
+
+
+def _validate_case_table(case: dict, where: str) -> None:
+    """A case in ``sweep.configs``/``sweep.cases``: a ``label`` plus section overrides."""
+    for key, value in case.items():
+        if key in ("label", "mode"):
+            if not isinstance(value, str):
+                raise ValueError(f"{where}.{key}: expected str, got {value!r}")
+            if key == "mode" and value not in MODES:
+                raise ValueError(f"{where}.mode: {value!r} is not one of {list(MODES)}")
+            continue
+        if key not in CASE_SECTIONS:
+            raise ValueError(f"{where}: unknown key {key!r} (a case holds 'label', 'mode' and tables "
+                             f"{', '.join(CASE_SECTIONS)})")
+        if not isinstance(value, dict):
+            raise ValueError(f"{where}.{key}: must be a table, got {type(value).__name__}")
+        _validate_table(value, SCHEMA[key], f"{where}.{key}")
+
+
+def validate_config(cfg: dict, *, source: str = "experiment") -> None:
+    """Check a (merged) experiment dict against :data:`SCHEMA`; raise ValueError naming the key.
+
+    Parameters
+    ----------
+    cfg : dict
+        The parsed TOML, ``[quick]`` already merged or removed.
+    source : str
+        File name used in error messages.
+    """
+    if "figure" not in cfg:
+        raise ValueError(f"{source}: missing top-level key 'figure' (the figure family to draw)")
+    for key, value in cfg.items():
+        if key not in SCHEMA:
+            raise ValueError(f"{source}: unknown top-level key {key!r} (known: {', '.join(sorted(SCHEMA))}, quick)")
+        spec = SCHEMA[key]
+        if isinstance(spec, dict):
+            if not isinstance(value, dict):
+                raise ValueError(f"{source}: [{key}] must be a table, got {type(value).__name__}")
+            _validate_table(value, spec, f"{source}: [{key}]")
+        else:
+            _check_value(value, spec, f"{source}: {key}")
+    sweep = cfg.get("sweep", {})
+    for name in ("configs", "cases"):
+        for i, case in enumerate(sweep.get(name, [])):
+            _validate_case_table(case, f"{source}: [sweep] {name}[{i}]")
+    for i, crop in enumerate(sweep.get("crops", [])):
+        if set(crop) - {"label", "crop"} or "crop" not in crop:
+            raise ValueError(f"{source}: [sweep] crops[{i}] must be {{crop = [W, H], label = ...}}, got {crop!r}")
+        _check_value(crop["crop"], _spec("list[int]", ("len", 2)), f"{source}: [sweep] crops[{i}].crop")
+    for i, vs in enumerate(sweep.get("view_sets_cm", [])):
+        if set(vs) - {"label", "heads_cm"} or "heads_cm" not in vs:
+            raise ValueError(f"{source}: [sweep] view_sets_cm[{i}] must be {{heads_cm = [[x, y, z], ...], label = ...}}")
+        heads = vs["heads_cm"]
+        if not (isinstance(heads, list) and all(isinstance(h, list) and len(h) == 3 and all(_type_ok(x, "float") for x in h)
+                                                for h in heads)):
+            raise ValueError(f"{source}: [sweep] view_sets_cm[{i}].heads_cm must be a list of [x, y, z] (cm)")
+    _check_names(cfg, source)
+    disp = cfg.get("display", {})
+    if "crop" in disp and any(v < 1 for v in disp["crop"]):
+        raise ValueError(f"{source}: [display] crop {disp['crop']} must be positive")
+
+
+def _check_names(cfg: dict, source: str) -> None:
+    """Stack model rungs and factorization methods must be registered names (checked lazily)."""
+    tables = [("", cfg)] + [(f"[sweep] {k}[{i}].", c) for k in ("configs", "cases")
+                            for i, c in enumerate(cfg.get("sweep", {}).get(k, []))]
+    models = [(f"{p}stack.model", t.get("stack", {}).get("model")) for p, t in tables]
+    models += [(f"[sweep] models[{i}]", m) for i, m in enumerate(cfg.get("sweep", {}).get("models", []))]
+    models = [(w, m) for w, m in models if m is not None]
+    if models:
+        from ..stack import RUNGS
+
+        for where, m in models:
+            if m not in RUNGS:
+                raise ValueError(f"{source}: {where.lstrip('.')}: unknown stack model rung {m!r} (known: {', '.join(RUNGS)})")
+    methods = [(f"{p}factorize.method", t.get("factorize", {}).get("method")) for p, t in tables]
+    methods += [(f"[sweep] methods[{i}]", m) for i, m in enumerate(cfg.get("sweep", {}).get("methods", []))]
+    methods = [(w, m) for w, m in methods if m is not None]
+    if methods:
+        from ..factorize import METHODS
+
+        for where, m in methods:
+            if m not in METHODS:
+                raise ValueError(f"{source}: {where}: unknown factorization method {m!r} (known: {', '.join(sorted(METHODS))})")
+
+
+def deep_merge(base: dict, over: dict) -> dict:
+    """``base`` with ``over`` merged in recursively (tables merge, everything else replaces)."""
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+@dataclass
+class Experiment:
+    """One experiment: its name (file stem), source file, and the validated config dict.
+
+    Attributes
+    ----------
+    name : str
+        File stem, e.g. ``"fig6a"``; outputs are ``<out>/<name>.png`` etc.
+    path : Path or None
+    config : dict
+        Merged and validated configuration (``[quick]`` applied when ``quick``).
+    quick : bool
+    """
+
+    name: str
+    path: Path | None
+    config: dict
+    quick: bool = False
+    raw: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def figure(self) -> str:
+        return self.config["figure"]
+
+    def section(self, name: str) -> dict:
+        """A config table (empty dict when absent)."""
+        return dict(self.config.get(name, {}))
+
+
+def load_experiment(path, *, quick: bool = False) -> Experiment:
+    """Read, merge (``quick``) and validate one experiment file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML file, or a bare name looked up as ``evaluation/<name>.toml``.
+    quick : bool
+        Apply the file's ``[quick]`` overrides.
+
+    Raises
+    ------
+    FileNotFoundError
+        No such experiment (the message lists the known ones).
+    ValueError
+        Malformed TOML or a key that fails validation (message names file and key).
+    """
+    p = Path(path)
+    if p.suffix != ".toml" and not p.exists():
+        p = EXPERIMENTS_DIR / f"{p.name}.toml"
+    if not p.exists():
+        known = ", ".join(sorted(x.stem for x in EXPERIMENTS_DIR.glob("*.toml")))
+        raise FileNotFoundError(f"no experiment {str(path)!r} (known in {EXPERIMENTS_DIR}: {known})")
+    try:
+        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{p}: malformed TOML: {exc}") from None
+    return experiment_from_dict(raw, name=p.stem, source=str(p), quick=quick, path=p)
+
+
+def experiment_from_dict(raw: dict, *, name: str, source: str = "experiment", quick: bool = False,
+                         path: Path | None = None) -> Experiment:
+    """Build an :class:`Experiment` from an already parsed dict (validates both variants)."""
+    base = {k: v for k, v in raw.items() if k != "quick"}
+    overrides = raw.get("quick", {})
+    if not isinstance(overrides, dict):
+        raise ValueError(f"{source}: [quick] must be a table")
+    validate_config(base, source=source)
+    merged = deep_merge(base, overrides)
+    validate_config(merged, source=f"{source} (with [quick])")
+    return Experiment(name=name, path=path, config=merged if quick else base, quick=quick, raw=raw)
+
+
+def find_experiments(names=None) -> list[Path]:
+    """Experiment files for ``names`` (all of ``evaluation/*.toml`` when empty), sorted."""
+    if not names:
+        return sorted(EXPERIMENTS_DIR.glob("*.toml"))
+    out = []
+    for n in names:
+        p = Path(n)
+        if not p.exists():
+            p = EXPERIMENTS_DIR / f"{Path(n).stem}.toml"
+        if not p.exists():
+            known = ", ".join(sorted(x.stem for x in EXPERIMENTS_DIR.glob("*.toml")))
+            raise FileNotFoundError(f"no experiment {n!r} (known: {known})")
+        out.append(p)
+    return out
+
+
+def display_from_config(section: dict):
+    """The :class:`lfsim.Display` of a ``[display]`` table: a native-pitch crop of the prototype."""
+    from ..geometry import Display
+
+    disp = Display.prototype()
+    crop = section.get("crop")
+    if crop is not None:
+        disp = disp.crop(int(crop[0]), int(crop[1]), offset=tuple(section["offset"]) if "offset" in section else None)
+    return disp

@@ -1,0 +1,268 @@
+"""Resumable parameter sweeps on Dask.
+
+A sweep is a list of independent *cases* (JSON-serialisable dicts) and a case function that maps
+one case to a result dict. :func:`run_sweep` runs the cases that have no stored result in
+parallel on a ``dask.distributed`` cluster (an in-process ``LocalCluster`` by default, or an
+existing scheduler given by address), stores each result as it arrives and returns all results
+in case order. Results live in a :class:`CaseStore`: one JSON file per case, named by a hash of
+the case (:func:`case_key`), written atomically, so an interrupted sweep resumes where it
+stopped and a finished case is never recomputed or half-written. Arrays a case wants to keep
+(perceived views, masks) go into a ``.npz`` beside the JSON, written first; the JSON is the
+commit marker.
+
+Only the client writes files (workers return results), so the store needs no locking and works
+with remote workers that do not share the file system.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import math
+import sys
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from .._files import atomic_path, atomic_write_json
+
+__all__ = ["case_key", "CaseStore", "run_sweep", "SweepError", "CASE_SCHEMA_VERSION", "json_clean"]
+
+#: Bump when the meaning of a case dict or of its result changes: old stored results stop matching.
+CASE_SCHEMA_VERSION = 1
+
+
+def _canonical(obj) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def case_key(case: dict) -> str:
+    """Hex key (16 digits) of a case: SHA-256 of its canonical JSON and the schema version."""
+    payload = _canonical({"v": CASE_SCHEMA_VERSION, "case": case})
+    return hashlib.sha256(payload.encode("utf-8")).hexdigest()[:16]
+
+
+def json_clean(obj):
+    """Make a result JSON-safe: numpy scalars/arrays → Python, NaN/±Inf → None-tagged strings.
+
+    Non-finite floats become the strings ``"nan"``, ``"inf"``, ``"-inf"`` (strict JSON has no
+    NaN); :func:`json_restore` turns them back into floats.
+    """
+    if isinstance(obj, dict):
+        return {str(k): json_clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_clean(obj.tolist())
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        f = float(obj)
+        if math.isnan(f):
+            return "nan"
+        if math.isinf(f):
+            return "inf" if f > 0 else "-inf"
+        return f
+    return obj
+
+
+def json_restore(obj):
+    """Inverse of :func:`json_clean` for the non-finite markers."""
+    if isinstance(obj, dict):
+        return {k: json_restore(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [json_restore(v) for v in obj]
+    if obj in ("nan", "inf", "-inf"):
+        return float(obj)
+    return obj
+
+
+class SweepError(RuntimeError):
+    """Some cases of a sweep failed; the others were stored. ``failures``: list of (case, text)."""
+
+    def __init__(self, failures):
+        self.failures = failures
+        lines = [f"{len(failures)} case(s) failed:"]
+        for case, text in failures[:5]:
+            lines.append(f"  {case_key(case)} {_canonical(case)[:160]}\n    {text.strip().splitlines()[-1]}")
+        super().__init__("\n".join(lines))
+
+
+class CaseStore:
+    """Per-case result files in a folder: ``<key>.json`` (+ ``<key>.npz`` for arrays).
+
+    A stored record is ``{"key", "case", "result", "seconds", "finished"}``. A file that does not
+    parse, or whose key or case does not match, counts as missing (it is recomputed and replaced
+    atomically); nothing else is touched.
+    """
+
+    def __init__(self, folder):
+        self.folder = Path(folder)
+
+    def json_path(self, key: str) -> Path:
+        return self.folder / f"{key}.json"
+
+    def npz_path(self, key: str) -> Path:
+        return self.folder / f"{key}.npz"
+
+    def load(self, case: dict):
+        """The stored result of ``case`` (with its arrays under ``"arrays"``), or None."""
+        key = case_key(case)
+        p = self.json_path(key)
+        try:
+            rec = json.loads(p.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
+        if not isinstance(rec, dict) or rec.get("key") != key or rec.get("case") != json_clean(case):
+            return None
+        result = json_restore(rec.get("result"))
+        if not isinstance(result, dict):
+            return None
+        if rec.get("arrays"):
+            try:
+                with np.load(self.npz_path(key)) as z:
+                    result["arrays"] = {k: z[k] for k in rec["arrays"]}
+            except (OSError, ValueError, KeyError):
+                return None
+        return result
+
+    def save(self, case: dict, result: dict, seconds: float = float("nan")) -> Path:
+        """Store ``result`` for ``case`` atomically (arrays first, the JSON last)."""
+        key = case_key(case)
+        result = dict(result)
+        arrays = result.pop("arrays", None) or {}
+        if arrays:
+            with atomic_path(self.npz_path(key)) as tmp:
+                with open(tmp, "wb") as fh:
+                    np.savez_compressed(fh, **{k: np.asarray(v) for k, v in arrays.items()})
+        rec = {"key": key, "case": json_clean(case), "result": json_clean(result),
+               "arrays": sorted(arrays), "seconds": json_clean(seconds),
+               "finished": time.strftime("%Y-%m-%d %H:%M:%S")}
+        atomic_write_json(self.json_path(key), rec)
+        return self.json_path(key)
+
+    def keys(self) -> list[str]:
+        return sorted(p.stem for p in self.folder.glob("*.json"))
+
+
+def _timed_call(fn, case):
+    """Run ``fn(case)`` on a worker; return (ok, result_or_traceback, seconds)."""
+    t0 = time.perf_counter()
+    try:
+        res = fn(case)
+        return True, res, time.perf_counter() - t0
+    except Exception:  # noqa: BLE001 - reported per case to the client
+        return False, traceback.format_exc(), time.perf_counter() - t0
+
+
+@contextlib.contextmanager
+def _client(scheduler, workers: int):
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        client = Client(scheduler)
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    # In-process cluster: threads share the Dr.Jit/Mitsuba state chosen at the entry point and
+    # the machine has few cores (Dr.Jit parallelises each case itself).
+    cluster = LocalCluster(processes=False, n_workers=1, threads_per_worker=max(1, int(workers)),
+                           dashboard_address=None)
+    client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        cluster.close()
+
+
+def run_sweep(cases, fn, *, store: CaseStore | str | Path, scheduler: str | None = None,
+              workers: int = 1, progress: bool = True, desc: str = "sweep",
+              inline: bool = False) -> list[dict]:
+    """Run ``fn`` over ``cases`` on Dask, resuming from ``store``; return results in case order.
+
+    Parameters
+    ----------
+    cases : list of dict
+        JSON-serialisable case descriptions; equal dicts are the same case.
+    fn : callable
+        ``fn(case) -> dict``, importable by workers (a module-level function). A result may hold
+        numpy arrays under ``"arrays"`` (stored as ``.npz``); all other values must be JSON-able.
+    store : CaseStore or path
+        Where results are kept between runs.
+    scheduler : str, optional
+        Address of an existing Dask scheduler (``tcp://host:8786``); default: an in-process
+        ``LocalCluster`` with ``workers`` threads.
+    workers : int
+        Threads of the in-process cluster (cases run concurrently).
+    progress : bool
+        Show a tqdm progress bar (cases done / total).
+    inline : bool
+        Run in this thread without Dask (debugging).
+
+    Returns
+    -------
+    list of dict
+        One result per case (stored ones loaded, the rest computed); each has ``"_key"``.
+
+    Raises
+    ------
+    SweepError
+        When some cases raised; the successful ones are stored before it is raised.
+    """
+    from tqdm.auto import tqdm
+
+    store = store if isinstance(store, CaseStore) else CaseStore(store)
+    cases = list(cases)
+    keys = [case_key(c) for c in cases]
+    results: dict[str, dict] = {}
+    for c, k in zip(cases, keys):
+        if k not in results:
+            r = store.load(c)
+            if r is not None:
+                results[k] = r
+    todo: dict[str, dict] = {}
+    for c, k in zip(cases, keys):
+        if k not in results and k not in todo:
+            todo[k] = c
+    failures = []
+    bar = tqdm(total=len(set(keys)), initial=len(results), desc=desc, unit="case",
+               disable=not progress, file=sys.stderr, dynamic_ncols=True)
+
+    def _finish(k, ok, res, secs):
+        if ok:
+            store.save(todo[k], res, secs)
+            results[k] = store.load(todo[k]) or res
+        else:
+            failures.append((todo[k], res))
+        bar.update(1)
+
+    try:
+        if todo and inline:
+            for k, c in todo.items():
+                _finish(k, *_timed_call(fn, c))
+        elif todo:
+            from distributed import as_completed
+
+            with _client(scheduler, workers) as client:
+                futures = {client.submit(_timed_call, fn, c, key=f"case-{k}", pure=False): k
+                           for k, c in todo.items()}
+                for fut in as_completed(futures):
+                    _finish(futures[fut], *fut.result())
+    finally:
+        bar.close()
+    if failures:
+        raise SweepError(failures)
+    out = []
+    for k in keys:
+        r = dict(results[k])
+        r["_key"] = k
+        out.append(r)
+    return out

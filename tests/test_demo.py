@@ -1,0 +1,32 @@
+"""``lfsim demo`` end to end on a tiny crop (slow): every stage runs and every output is written."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from lfsim.cli import main
+
+pytestmark = pytest.mark.slow
+
+
+def test_demo_tiny(tmp_path, capsys):
+    out = tmp_path / "demo"
+    rc = main(["demo", "--out", str(out), "--crop", "64x36", "--iterations", "10", "--spp", "8"])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert str(out / "summary.png") in printed
+    for name in ("summary.png", "psnr.json", "masks.exr", "targets.exr", "perceived.exr",
+                 "perceived_left.png", "target_right.png"):
+        assert (out / name).stat().st_size > 100, name
+    rec = json.loads((out / "psnr.json").read_text())
+    assert rec["stages"] == ["render", "factorize", "simulate"]
+    assert rec["beta"] == pytest.approx(0.5 / 4) and rec["beta_paper"] == 0.5
+    for rung, v in rec["psnr_db"].items():
+        assert math.isfinite(v["left"]) and math.isfinite(v["right"]) and v["mean"] > 15.0, (rung, v)
+    import lfsim
+
+    masks = lfsim.load_masks(out / "masks.exr")
+    assert masks.rank == 4 and masks.display.shape == (36, 64)

@@ -1,0 +1,81 @@
+"""Experiment configs: every shipped file validates (with and without [quick]); bad keys are named."""
+
+from __future__ import annotations
+
+import pytest
+
+from lfsim.evaluation.config import (EXPERIMENTS_DIR, deep_merge, display_from_config, experiment_from_dict,
+                                     find_experiments, load_experiment)
+from lfsim.evaluation.figures import FAMILIES
+
+
+@pytest.mark.parametrize("path", sorted(EXPERIMENTS_DIR.glob("*.toml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize("quick", [False, True])
+def test_shipped_experiments_validate(path, quick):
+    exp = load_experiment(path, quick=quick)
+    assert exp.figure in FAMILIES, f"{path.name}: figure family {exp.figure!r} not registered"
+    if "crop" in exp.config.get("display", {}):
+        d = display_from_config(exp.config["display"])
+        assert d.pitch_m == pytest.approx(0.0311e-2) and d.spacing_m == pytest.approx(3.3e-2)
+
+
+def test_quick_overrides_merge_deeply():
+    raw = {"figure": "rank", "display": {"crop": [480, 270]}, "factorize": {"iterations": 100, "rank": 4},
+           "quick": {"factorize": {"iterations": 10}}}
+    q = experiment_from_dict(raw, name="x", quick=True).config
+    full = experiment_from_dict(raw, name="x", quick=False).config
+    assert q["factorize"] == {"iterations": 10, "rank": 4} and full["factorize"]["iterations"] == 100
+    assert q["display"] == {"crop": [480, 270]} and "quick" not in q
+    assert deep_merge({"a": {"b": 1, "c": 2}}, {"a": {"c": 3}, "d": 4}) == {"a": {"b": 1, "c": 3}, "d": 4}
+
+
+@pytest.mark.parametrize("raw, match", [
+    ({}, "missing top-level key 'figure'"),
+    ({"figure": "rank", "bogus": 1}, "unknown top-level key 'bogus'"),
+    ({"figure": "rank", "factorize": {"iters": 3}}, r"\[factorize\]: unknown key 'iters'"),
+    ({"figure": "rank", "factorize": {"iterations": "many"}}, r"\[factorize\] key 'iterations': expected int"),
+    ({"figure": "rank", "factorize": {"iterations": 0}}, "must be >= 1"),
+    ({"figure": "rank", "viewer": {"distance_cm": -5.0}}, r"\[viewer\] key 'distance_cm'.*must be > 0"),
+    ({"figure": "rank", "display": {"crop": [100]}}, "expected 2 values"),
+    ({"figure": "rank", "scene": {"source": "photo"}}, "'photo' is not one of"),
+    ({"figure": "rank", "factorize": {"beta_paper": float("nan")}}, "not finite"),
+    ({"figure": "rank", "sweep": {"configs": [{"label": "a", "factorise": {}}]}}, r"configs\[0\]: unknown key 'factorise'"),
+    ({"figure": "rank", "sweep": {"configs": [{"factorize": {"rnak": 2}}]}}, r"configs\[0\]\.factorize: unknown key 'rnak'"),
+    ({"figure": "rank", "quick": {"factorize": {"iterations": -1}}}, r"with \[quick\].*must be >= 1"),
+    ({"figure": "rank", "scene": 3}, r"\[scene\] must be a table"),
+    ({"figure": "rank", "stack": {"model": "lcd"}}, r"stack.model: unknown stack model rung 'lcd'"),
+    ({"figure": "rank", "sweep": {"cases": [{"stack": {"model": "x"}}]}}, r"cases\[0\]\.stack\.model: unknown stack"),
+    ({"figure": "rank", "factorize": {"method": "adam"}}, r"factorize.method: unknown factorization method 'adam'"),
+    ({"figure": "speed", "sweep": {"methods": ["exact", "nmf"]}}, r"methods\[1\]: unknown factorization method 'nmf'"),
+])
+def test_bad_configs_name_file_and_key(raw, match):
+    with pytest.raises(ValueError, match=match) as exc:
+        experiment_from_dict(raw, name="bad", source="evaluation/bad.toml")
+    assert "evaluation/bad.toml" in str(exc.value)
+
+
+def test_malformed_toml_and_missing_file(tmp_path):
+    p = tmp_path / "broken.toml"
+    p.write_text("figure = \n")
+    with pytest.raises(ValueError, match="broken.toml: malformed TOML"):
+        load_experiment(p)
+    with pytest.raises(FileNotFoundError, match="no experiment 'nope'"):
+        load_experiment("nope")
+    with pytest.raises(FileNotFoundError, match="known:"):
+        find_experiments(["nope"])
+
+
+def test_crop_outside_panel_is_an_error():
+    with pytest.raises(ValueError, match="does not fit"):
+        display_from_config({"crop": [4000, 10]})
+
+
+def test_cli_lists_experiments_and_rejects_unknown(capsys):
+    from lfsim.cli import main
+
+    assert main(["figures", "--list"]) == 0
+    out = capsys.readouterr().out
+    for p in EXPERIMENTS_DIR.glob("*.toml"):
+        assert p.stem in out
+    assert main(["figures", "nope", "--out", "/nonexistent/never-written"]) == 2
+    assert "no experiment 'nope'" in capsys.readouterr().err

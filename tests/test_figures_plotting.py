@@ -1,0 +1,131 @@
+"""Plotting functions on tiny synthetic data: they return (fig, ax), plot exactly the given
+numbers, label axes with units, and save PNG + SVG; helpers (sRGB, Pareto, pair binning)."""
+
+from __future__ import annotations
+
+
+import numpy as np
+import pytest
+
+from lfsim.evaluation.figures import pareto_front
+from lfsim.plotting.patterns import plot_patterns, plot_view_grid
+from lfsim.plotting.psnr import plot_psnr_vs_depth, plot_psnr_vs_fov, plot_psnr_vs_rank
+from lfsim.plotting.speed import plot_speed_accuracy
+from lfsim.plotting.stability import plot_failure_map
+from lfsim.plotting.style import add_caption, save_figure, to_srgb
+from lfsim.plotting.summary import plot_demo_summary
+from lfsim.plotting.tracking import plot_tracking_sequence
+from lfsim.plotting.weights import bin_pairs, plot_weight_matrices
+
+
+def _saved(fig, tmp_path, name="f"):
+    paths = save_figure(fig, tmp_path / name)
+    assert [p.suffix for p in paths] == [".png", ".svg"]
+    assert paths[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert b"<svg" in paths[1].read_bytes()[:2000]
+    assert not list(tmp_path.glob(".*tmp-*"))
+    return paths
+
+
+def test_to_srgb_reference_values():
+    x = np.array([0.0, 0.0031308, 0.18, 0.5, 1.0, 2.0, -1.0, np.nan])
+    y = to_srgb(x)
+    # IEC 61966-2-1 encoding; 0.18 -> 0.4614, 0.5 -> 0.7354
+    np.testing.assert_allclose(y, [0, 12.92 * 0.0031308, 0.4613561, 0.7353570, 1, 1, 0, 0], atol=1e-6)
+
+
+def test_pareto_front_matches_brute_force():
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(size=(40, 2))
+    pts[3] = [np.nan, 1.0]
+    front = set(pareto_front(pts).tolist())
+    for i, p in enumerate(pts):
+        if not np.all(np.isfinite(p)):
+            assert i not in front
+            continue
+        dominated = any(np.all(np.isfinite(q)) and q[0] <= p[0] and q[1] >= p[1] and (q[0] < p[0] or q[1] > p[1])
+                        for j, q in enumerate(pts) if j != i)
+        assert (i in front) == (not dominated)
+    f = pareto_front(pts)
+    assert np.all(np.diff(pts[f, 0]) >= 0) and np.all(np.diff(pts[f, 1]) > 0)
+    assert pareto_front([[1.0, 1.0], [2.0, 2.0], [2.0, 0.5]]).tolist() == [0, 1]
+
+
+def test_bin_pairs_counts_every_pair_in_its_bin():
+    front = np.array([0, 5, 99, 50, 50])
+    rear = np.array([0, 99, 0, 50, 50])
+    b = bin_pairs(front, rear, n_pixels=100, bins=10)
+    assert b.sum() == 5 and b[0, 0] == 1 and b[9, 0] == 1 and b[0, 9] == 1 and b[5, 5] == 2
+    with pytest.raises(ValueError, match="differ in shape"):
+        bin_pairs(front, rear[:2], 100)
+
+
+def test_psnr_vs_rank_plots_the_numbers(tmp_path):
+    ranks = [1, 2, 3, 4]
+    series = {"a": [20.0, 25.0, 28.0, 29.0], "b": [18.0, None, 26.0, 27.5]}
+    fig, ax = plot_psnr_vs_rank(ranks, series, title="t")
+    np.testing.assert_array_equal(ax.lines[0].get_ydata(), series["a"])
+    assert np.isnan(ax.lines[1].get_ydata()[1])
+    assert "rank" in ax.get_xlabel() and "(dB)" in ax.get_ylabel()
+    add_caption(fig, "setup " * 40)
+    _saved(fig, tmp_path)
+
+
+def test_psnr_vs_fov_and_depth(tmp_path):
+    fig, ax = plot_psnr_vs_fov([5, 50, 110], [35, 28, 22], [36, 36, 35.5], views=[8, 97, 216])
+    assert "(°)" in ax.get_xlabel() and len(ax.lines) == 2
+    np.testing.assert_array_equal(ax.lines[0].get_ydata(), [35, 28, 22])
+    _saved(fig, tmp_path, "fov")
+    img = np.full((6, 8, 3), 0.3)
+    series = {("tracked", 4): [33, 36, 34], ("conventional", 4): [20, 30, 21]}
+    fig, ax = plot_psnr_vs_depth([-75, 0, 50], series, images={("tracked", -75): img, ("conventional", 0): img})
+    assert "(cm" in ax.get_xlabel() and len(fig.axes) == 1 + 2 * 2
+    _saved(fig, tmp_path, "depth")
+
+
+def test_weight_matrices(tmp_path):
+    f = np.arange(100) % 64
+    fig, axes = plot_weight_matrices([{"label": "x", "front": f, "rear": f[::-1], "nz": 100}], 64, bins=16)
+    assert "nz = 100" in axes[0].get_title() and "pixel" in axes[0].get_xlabel()
+    _saved(fig, tmp_path)
+
+
+def test_patterns_grid_and_summary(tmp_path):
+    rng = np.random.default_rng(1)
+    fr, re = rng.uniform(size=(2, 4, 6, 8, 3))
+    views = rng.uniform(size=(2, 6, 8, 3))
+    fig, axes = plot_patterns(fr, re, views, views, labels=["L", "R"], psnr_db=[30.0, 31.0])
+    assert axes.shape == (4, 4)
+    assert "30.0 dB" in axes[3, 0].get_title()
+    _saved(fig, tmp_path, "pat")
+    fig, axes = plot_view_grid([[views[0], None], [views[1], views[0]]], row_labels=["a", "b"],
+                               col_labels=["-10°", "+10°"], notes=[["1 dB", ""], ["", "2 dB"]])
+    assert axes[0, 1].get_title() == "+10°" and axes[1, 1].get_xlabel() == "2 dB"
+    _saved(fig, tmp_path, "grid")
+    fig, ax = plot_demo_summary(views, fr, re, {"ideal stack": views}, history={"iteration": [1, 2], "psnr_db": [20, 25]},
+                                psnr_rows=[("ideal stack", [20.0, 21.0])], text="hello")
+    assert ax.get_xlabel() == "iteration"
+    _saved(fig, tmp_path, "summary")
+
+
+def test_speed_tracking_stability(tmp_path):
+    runs = [{"label": f"m{i}", "seconds": np.cumsum(np.full(5, 0.1 * (i + 1))).tolist(), "iteration": list(range(1, 6)),
+             "psnr_db": [20 + i + k for k in range(5)]} for i in range(3)]
+    fig, axes = plot_speed_accuracy(runs, pareto=[[0.5, 24.0], [1.0, 25.0]],
+                                    rungs=[{"model": "ideal", "seconds": 0.01, "psnr_db": 30.0},
+                                           {"model": "tn", "seconds": 0.5, "psnr_db": 27.0}])
+    assert len(axes) == 3 and "(s" in axes[0].get_xlabel() and axes[0].get_xscale() == "log"
+    _saved(fig, tmp_path, "speed")
+    fig, axes = plot_tracking_sequence([-5.0, 0.0, 5.0], {"k=1": [30, 31, 32]}, flicker={"k=1": [0.01, 0.02]},
+                                       reference=[33, 33, 33])
+    np.testing.assert_array_equal(axes[0].lines[0].get_ydata(), [30, 31, 32])
+    _saved(fig, tmp_path, "track")
+    rows = [{"case": "ok", "nonfinite": False, "psnr_db": 35.0, "energy_increase": 0.0, "stall": False},
+            {"case": "bad", "nonfinite": True, "psnr_db": float("nan"), "energy_increase": 0.1, "stall": True}]
+    fig, ax = plot_failure_map(rows, ["nonfinite", "psnr_db", "energy_increase", "stall"])
+    texts = sorted(t.get_text() for t in ax.texts)
+    assert "yes" in texts and "nan" in texts and "35" in texts
+    # the status image: row 0 all fine (0), row 1 all failing (1)
+    status = ax.images[0].get_array()
+    np.testing.assert_array_equal(np.asarray(status), [[0, 0, 0, 0], [1, 1, 1, 1]])
+    _saved(fig, tmp_path, "stab")

@@ -1,0 +1,86 @@
+"""``lfsim figures --quick`` end to end (slow): outputs exist, numbers are finite, and the paper's
+trends hold — tracked PSNR rises with rank with diminishing returns; conventional PSNR falls as
+the FOV widens while tracked stays flat; tracked rank >= 4 stays above 30 dB over the depth range.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from lfsim.cli import main
+
+pytestmark = pytest.mark.slow
+
+NAMES = ["fig2", "fig6a", "fig6b", "fig7"]
+
+
+@pytest.fixture(scope="module")
+def quick_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("figures-quick")
+    assert main(["figures", *NAMES, "--quick", "--out", str(out), "--no-progress"]) == 0
+    return out
+
+
+def _rows(out, name):
+    for ext in ("png", "svg", "csv", "json"):
+        assert (out / f"{name}.{ext}").stat().st_size > 200, f"{name}.{ext} missing or empty"
+    rec = json.loads((out / f"{name}.json").read_text())
+    assert rec["quick"] is True and rec["setup"]["figure"]
+    return rec["rows"]
+
+
+def test_fig2_nonzero_counts(quick_out):
+    rows = _rows(quick_out, "fig2")
+    conv, *tracked = rows
+    assert conv["nz"] > 10 * max(r["nz"] for r in tracked)
+    for r in tracked:
+        assert r["views"] == 4 and 0 < r["nz"] <= 4 * 100 * 100
+
+
+def test_fig6a_psnr_rises_with_rank_with_diminishing_returns(quick_out):
+    rows = _rows(quick_out, "fig6a")
+    for cfg in sorted({r["config"] for r in rows}):
+        rs = sorted((r["rank"], r["psnr_db"]) for r in rows if r["config"] == cfg)
+        ranks, p = np.array([a for a, _ in rs]), np.array([b for _, b in rs])
+        assert np.all(np.isfinite(p)), cfg
+        assert np.all(np.diff(p) > -0.3), f"{cfg}: PSNR drops with rank: {p}"
+        assert p[-1] > p[0] + 1.0, f"{cfg}: no gain from rank: {p}"
+        per_rank = np.diff(p) / np.diff(ranks)
+        assert per_rank[-1] < per_rank[0], f"{cfg}: no diminishing returns: {p}"
+    two = [r["psnr_db"] for r in rows if r["views"] == 2 and r["rank"] >= 4]
+    assert min(two) > 36.0          # paper: > 36 dB for two views, rank > 3
+
+
+def test_fig6b_conventional_falls_tracked_flat(quick_out):
+    rows = sorted(_rows(quick_out, "fig6b"), key=lambda r: r["fov_deg"])
+    conv = np.array([r["conventional_psnr_db"] for r in rows])
+    tr = np.array([r["tracked_psnr_db"] for r in rows])
+    assert np.all(np.isfinite(conv)) and np.all(np.isfinite(tr))
+    assert np.all(np.diff(conv) < 0.5) and conv[0] - conv[-1] > 5.0, conv
+    assert tr.max() - tr.min() < 3.0, tr
+    assert np.all(tr[1:] > conv[1:] + 3.0)
+    assert [r["conventional_views"] for r in rows][0] == 8 and rows[-1]["conventional_views"] == 216
+
+
+def test_fig7_tracked_rank4_usable_over_depth(quick_out):
+    rows = _rows(quick_out, "fig7")
+    assert all(math.isfinite(r["psnr_db"]) for r in rows)
+    for r in rows:
+        if r["mode"] == "tracked" and r["rank"] >= 4:
+            assert r["psnr_db"] > 30.0, r
+    for d in {r["depth_offset_cm"] for r in rows}:
+        t = [r["psnr_db"] for r in rows if r["depth_offset_cm"] == d and r["mode"] == "tracked" and r["rank"] == 4]
+        c = [r["psnr_db"] for r in rows if r["depth_offset_cm"] == d and r["mode"] == "conventional" and r["rank"] == 4]
+        assert t[0] > c[0], f"tracked not better than conventional at {d} cm"
+
+
+def test_rerun_resumes_without_recomputing(quick_out):
+    store = quick_out / "cases" / "fig6a-quick"
+    stamp = {p.name: p.stat().st_mtime_ns for p in store.glob("*.json")}
+    assert stamp
+    assert main(["figures", "fig6a", "--quick", "--out", str(quick_out), "--no-progress"]) == 0
+    assert {p.name: p.stat().st_mtime_ns for p in store.glob("*.json")} == stamp
