@@ -14,8 +14,12 @@ from lfsim.stack.characterize import test_card as make_card
 
 @pytest.fixture(scope="module", autouse=True)
 def _cache(tmp_path_factory):
+    """A table cache private to this pytest session (shared by the stack test modules, so each
+    table is built once per session; never ~/.cache/lfsim)."""
     mp = pytest.MonkeyPatch()
-    mp.setenv("LFSIM_CACHE_DIR", str(tmp_path_factory.mktemp("lfsim-cache")))
+    path = tmp_path_factory.getbasetemp() / "lfsim-stack-cache"
+    path.mkdir(exist_ok=True)
+    mp.setenv("LFSIM_CACHE_DIR", str(path))
     yield
     mp.undo()
 

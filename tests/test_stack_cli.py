@@ -9,6 +9,18 @@ import lfsim
 from lfsim.cli import main
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _cache(tmp_path_factory):
+    """A table cache private to this pytest session (shared by the stack test modules, so each
+    table is built once per session; never ~/.cache/lfsim)."""
+    mp = pytest.MonkeyPatch()
+    path = tmp_path_factory.getbasetemp() / "lfsim-stack-cache"
+    path.mkdir(exist_ok=True)
+    mp.setenv("LFSIM_CACHE_DIR", str(path))
+    yield
+    mp.undo()
+
+
 @pytest.fixture
 def files(tmp_path, rng, small_display, two_eyes):
     T = 2
@@ -41,6 +53,10 @@ def test_simulate_tn_with_viewer_and_camera(files):
     assert main(["simulate", str(mpath), "--viewer-cm", "0,0,75", "--model", "tn", "--out", str(out), "-q"]) == 0
     views, eyes, _ = lfsim.load_views(out)
     assert views.shape == (2,) + masks.display.shape + (3,)
+    ref_out = tmp / "seen_tn_numpy.exr"                            # the numpy reference backend agrees
+    assert main(["simulate", str(mpath), "--viewer-cm", "0,0,75", "--model", "tn", "--backend", "numpy",
+                 "--out", str(ref_out), "-q"]) == 0
+    np.testing.assert_allclose(lfsim.load_views(ref_out)[0], views, rtol=1e-4, atol=1e-6)
     assert main(["simulate", str(mpath), "--camera-cm", "10,-5,60", "--model", "gamma", "--out", str(out), "-q"]) == 0
     views, eyes, _ = lfsim.load_views(out)
     np.testing.assert_allclose(eyes, [[0.1, -0.05, 0.6]])
@@ -54,3 +70,37 @@ def test_simulate_rejects_bad_input(files, capsys):
     assert main(["simulate", str(mpath), "--eye-cm", "1,2", "--out", out]) == 2
     assert main(["simulate", str(mpath), "--out", out]) == 2
     assert main(["simulate", str(mpath), "--eye-cm", "0,0,80", "--target", str(vpath), "--out", out]) == 2
+
+
+@pytest.mark.filterwarnings("ignore::lfsim.tracking.TrackerWarning")
+def test_simulate_replay_of_a_live_recording(tmp_path, capsys):
+    """``--replay`` re-simulates a recorded live session and prints / writes the replay report."""
+    from lfsim.driver import replay
+    from lfsim.tracking import HeadPath
+
+    HeadPath.sweep(0.01, 2.0, 4.0).save(tmp_path / "path.csv")
+    rec = tmp_path / "rec"
+    assert main(["drive", "--live", "planes", "--crop", "24x16", "--panel-size", "24x16", "--headless",
+                 "--tracker", f"sim:{tmp_path / 'path.csv'}", "--sim-rate-hz", "20", "--rank", "2",
+                 "--iterations", "2", "--duration", "1.5", "--record", str(rec)]) == 0
+    capsys.readouterr()
+    met = tmp_path / "replay.json"
+    assert main(["simulate", "--replay", str(rec), "--max-frames", "4", "--metrics", str(met)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    ref = replay(rec, max_frames=4).summary()                     # the library call, independently
+    assert printed["simulator"] == "ideal" and printed["truth"] == "simulated-path"
+    assert 1 <= printed["frames"] <= 4 and printed["frames"] == ref["frames"]
+    assert printed["psnr_db_mean"] == pytest.approx(ref["psnr_db_mean"], rel=1e-9)
+    d = json.loads(met.read_text())
+    assert d["summary"]["frames"] == printed["frames"] and len(d["psnr_db"]) == len(d["times_s"])
+    # a polarized rung sees a different (dimmer, angle-dependent) picture than the ideal stack
+    assert main(["simulate", "--replay", str(rec), "--max-frames", "2", "--model", "tn"]) == 0
+    tn = json.loads(capsys.readouterr().out)
+    assert tn["simulator"] == "stack:tn" and tn["psnr_db_mean"] != pytest.approx(printed["psnr_db_mean"])
+    # bad combinations and a missing recording are named
+    assert main(["simulate", "--replay", str(rec), "--out", str(tmp_path / "x.exr")]) == 2
+    assert "--replay" in capsys.readouterr().err
+    assert main(["simulate", "--replay", str(tmp_path / "nothing")]) == 2
+    assert "nothing" in capsys.readouterr().err
+    assert main(["simulate", "--eye-cm", "0,0,75", "--out", str(tmp_path / "x.exr")]) == 2
+    assert "MASKS" in capsys.readouterr().err

@@ -15,8 +15,12 @@ from lfsim.stack.sampling import constrained, ideal_views
 
 @pytest.fixture(scope="module", autouse=True)
 def _cache(tmp_path_factory):
+    """A table cache private to this pytest session (shared by the stack test modules, so each
+    table is built once per session; never ~/.cache/lfsim)."""
     mp = pytest.MonkeyPatch()
-    mp.setenv("LFSIM_CACHE_DIR", str(tmp_path_factory.mktemp("lfsim-cache")))
+    path = tmp_path_factory.getbasetemp() / "lfsim-stack-cache"
+    path.mkdir(exist_ok=True)
+    mp.setenv("LFSIM_CACHE_DIR", str(path))
     yield
     mp.undo()
 
@@ -187,22 +191,33 @@ def test_backlight_nonuniformity_darkens_corners(params):
 # ----------------------------------------------------------------------------- bad input
 def test_bad_input_errors(rng, display, two_eyes, params):
     m = _masks(rng, display)
-    with pytest.raises(ValueError, match="expected"):
+    with pytest.raises(ValueError, match=r"shape \(3, 30, 40, 3\).*30x30.*expected \(T, 30, 30, 3\)"):
         simulate(m, two_eyes, lfsim.Display.prototype().crop(30, 30), model="tn", params=params)
     masks = lfsim.Masks(front=m[0], rear=m[1], display=display, eyes=two_eyes)
     other = lfsim.Display(width=40, height=30, pitch_m=display.pitch_m, spacing_m=0.05)
-    with pytest.raises(ValueError, match="masks were made for"):
+    with pytest.raises(ValueError, match=rf"masks were made for .*spacing {display.spacing_m:g} m.*spacing 0.05 m"):
         simulate(masks, two_eyes, other, model="ideal")
-    with pytest.raises(ValueError, match="z"):
+    with pytest.raises(ValueError, match=r"\[0\.0, 0\.0, -0\.5\] m is at or behind the display"):
         simulate(m, np.array([[0.0, 0.0, -0.5]]), display, model="tn", params=params)
     with pytest.raises(ValueError, match="unknown stack model"):
         simulate(m, two_eyes, display, model="berreman")
-    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+    top = float(m[0].max() * 2)
+    with pytest.raises(ValueError, match=rf"masks\.front .*\[0, 1\].*found values in \[.*, {top:g}\]"):
         simulate((m[0] * 2, m[1]), two_eyes, display, model="tn", params=params)
-    with pytest.raises(ValueError, match="Diffuser"):
+    bad = m[1].copy()
+    bad[0, 1, 2, 0] = np.nan
+    with pytest.raises(ValueError, match=r"masks\.rear .*1 non-finite"):
+        simulate((m[0], bad), two_eyes, display, model="tn", params=params)
+    with pytest.raises(ValueError, match=r"Diffuser\.gap_m .*got -0\.001"):
         Diffuser(gap_m=-1e-3)
-    with pytest.raises(ValueError, match="Backlight"):
+    with pytest.raises(ValueError, match=r"Backlight\.nonuniformity .*got 1\.5"):
         Backlight(nonuniformity=1.5)
+    with pytest.raises(ValueError, match=r"LCResponse\.tau_ms .*got -2"):
+        LCResponse(tau_ms=-2.0)
+    with pytest.raises(ValueError, match=r"Misalignment\.shift_m .*0\.5"):
+        Misalignment(shift_m=(0.5, 0.0))
+    with pytest.raises(ValueError, match=r"tile_px .*got 0"):
+        StackParams(tile_px=0)
 
 
 # ----------------------------------------------------------------------------- calibration
@@ -309,3 +324,112 @@ def test_compensation_study_off_axis(params):
     assert set(v) == {"none", "paper-per-screen", "paper-per-pixel", "model-ray-gain", "model-tracked-calibration"}
     assert all(np.isfinite(x["fit_psnr_mean_db"]) for x in v.values())
     assert v["model-tracked-calibration"]["perceived_psnr_mean_db"] > v["none"]["perceived_psnr_mean_db"] + 5
+
+
+# ----------------------------------------------------------------------------- Dr.Jit vs numpy reference
+@pytest.mark.parametrize("case", ["tn", "prototype", "prototype-stripes-tracked", "raw-T4"])
+def test_drjit_backend_matches_numpy_reference(rng, params, case):
+    """The vectorized Dr.Jit path computes the same numbers as the numpy reference (float32)."""
+    disp = lfsim.Display.prototype().crop(37, 23)                 # odd sizes: partial tiles
+    eyes = np.array([[0.05, 0.03, 0.6], [-0.25, -0.1, 0.5]])
+    full = replace(params, backlight=Backlight(nonuniformity=0.2, falloff_exponent=1.5),
+                   diffuser=Diffuser(gap_m=1.1e-3, scatter_deg=25.0, depolarization=0.02),
+                   misalignment=Misalignment(shift_m=(1e-4, -5e-5), rotation_deg=0.3, gap_error_m=3e-4),
+                   temporal=LCResponse(tau_ms=4.0), tile_px=4)
+    model, p, T = {"tn": ("tn", full, 3),
+                   "prototype": ("prototype", full, 3),
+                   "prototype-stripes-tracked": ("prototype", replace(full, subpixel_stripes=True,
+                                                                     calibration="tracked"), 2),
+                   "raw-T4": ("prototype", replace(full, calibration="raw"), 4)}[case]
+    m = _masks(rng, disp, T=T)
+    ref = simulate(m, eyes, disp, model=model, params=p, backend="numpy")
+    got = simulate(m, eyes, disp, model=model, params=p, backend="llvm")
+    assert got.dtype == np.float32 and got.shape == ref.shape
+    assert ref.std() > 0.05                                      # a non-trivial picture
+    np.testing.assert_allclose(got, ref, rtol=1e-4, atol=2e-6)
+
+
+def test_unknown_backend_is_named(rng, display, two_eyes, params):
+    with pytest.raises(ValueError, match="'opencl'"):
+        simulate(_masks(rng, display), two_eyes, display, model="tn", params=params, backend="opencl")
+
+
+# ----------------------------------------------------------------------------- misalignment: rotation, gap
+def test_front_rotation_turns_the_layer_about_the_panel_centre(params):
+    """A vertical ramp on a rotated front layer is seen at the analytically rotated hit points."""
+    disp = replace(lfsim.Display.prototype().crop(40, 30), bit_depth=10)
+    H, W = disp.shape
+    eye = np.array([0.0, 0.0, 20.0])
+    ramp = lambda v: 0.2 + 0.6 * v / H                            # noqa: E731  front transmittance vs row coordinate
+    rows = np.arange(H) + 0.5
+    front = np.repeat(ramp(rows)[None, :, None, None], W, axis=2).repeat(3, axis=3).astype(np.float32)
+    rear = np.ones_like(front)
+    theta = 2.0
+    p = replace(params, stack=LCDStack.ideal(levels=24, grid=21, max_angle_deg=60.0),
+                misalignment=Misalignment(rotation_deg=theta))
+    got = simulate((front, rear), eye[None], disp, model="prototype", params=p)[0, ..., 1]
+    # independent geometry: the ray through pixel centre (x, y) meets z_F at (x, y)(1 − z_F/e_z); the
+    # layer's own frame is the display frame turned by −θ about the panel centre (the origin)
+    c = disp.pixel_centers()
+    s = 1.0 - disp.front_z / eye[2]
+    hx, hy = c[..., 0] * s, c[..., 1] * s
+    t = math.radians(theta)
+    ly = -math.sin(t) * hx + math.cos(t) * hy
+    v_layer = -(ly - disp.center_m[1]) / disp.pitch_m + H / 2
+    v_plain = -(hy - disp.center_m[1]) / disp.pitch_m + H / 2
+    inner = (slice(3, -3), slice(1, -1))
+    err = np.abs(got - ramp(v_layer))[inner].mean()
+    moved = np.abs(ramp(v_layer) - ramp(v_plain))[inner].mean()
+    assert moved > 4e-3                                           # the rotation is visible …
+    assert err < 0.2 * moved, (err, moved)                        # … and placed where geometry says
+
+
+def test_gap_error_equals_a_display_with_that_spacing(rng, display, two_eyes, params):
+    m = _masks(rng, display)
+    gap = 2e-3
+    p = replace(params, misalignment=Misalignment(gap_error_m=gap))
+    got = simulate(m, two_eyes, display, model="prototype", params=p)
+    wider = replace(display, spacing_m=display.spacing_m + gap)
+    ref = simulate(m, two_eyes, wider, model="tn", params=params)
+    nominal = simulate(m, two_eyes, display, model="tn", params=params)
+    w = constrained(wider, two_eyes) & constrained(display, two_eyes)
+    assert np.abs(got - nominal)[w].mean() > 0.01                 # 2 mm more parallax: visibly different
+    # equal up to the viewing direction of the tiles (computed for the nominal layer heights)
+    np.testing.assert_allclose(got[w], ref[w], rtol=1e-3, atol=1e-4)
+
+
+def test_perceived_luminance_is_backlight_times_stack_white(display, params):
+    from lfsim.stack import perceived_luminance
+    from lfsim.stack.panel import dot4
+
+    ones = np.ones((1,) + display.shape + (3,), np.float32)
+    eye = np.array([[0.0, 0.0, 20.0]])
+    p = replace(params, backlight=Backlight(luminance_cd_m2=250.0, nonuniformity=0.0, falloff_exponent=0.0))
+    v = simulate((ones, ones), eye, display, model="tn", params=p)
+    lum = perceived_luminance(v, display, model="tn", params=p)
+    rear, front = p.stack.evaluate([1.0], [0.0], [0.0])           # white code at normal incidence, direct
+    white_g = float(dot4(front[1, 0, 0], rear[1, 0, 0]))
+    assert 0.25 < white_g < 0.4                                     # ≈ k1³/2 with k1 = 0.87
+    np.testing.assert_allclose(lum[0, 10, 10, 1], 250.0 * white_g, rtol=2e-3)
+    np.testing.assert_allclose(perceived_luminance(v, display, model="ideal", params=p), 250.0 * v, rtol=1e-6)
+    with pytest.raises(ValueError, match=r"\(N, H, W, 3\)"):
+        perceived_luminance(v[0], display, model="tn", params=p)
+
+
+def test_tracked_inversion_drjit_equals_numpy(rng, params):
+    """The "tracked" calibration's nearest-level search gives identical levels on both backends."""
+    from lfsim.stack import stack_tables
+    from lfsim.stack.jit import inverter
+    from lfsim.stack.ladder import _tracked_levels
+
+    disp = lfsim.Display.prototype().crop(45, 27)
+    m = _masks(rng, disp, T=2)
+    m[0][0, :4, :4] = 0.0                                          # exact ends of the range
+    m[0][1, :4, :4] = 1.0
+    tab = stack_tables(params.stack)
+    point = np.array([0.3, -0.1, 0.6])
+    ref = _tracked_levels(tab, m[0], m[1], disp, point, 4, 256)
+    got = _tracked_levels(tab, m[0], m[1], disp, point, 4, 256, invert=inverter("llvm"))
+    for a, b in zip(ref, got):
+        assert a.min() == 0 and a.max() > 200                     # the whole range is exercised
+        np.testing.assert_array_equal(a, b)

@@ -233,12 +233,16 @@ def test_tables_match_direct_evaluation():
                                 {"eps_par": 3.0, "eps_perp": 4.0}, {"v_white": 5.0, "v_black": 1.0},
                                 {"pretilt_deg": 60.0}, {"thickness_m": 5.0}])
 def test_unphysical_cell_parameters(kw):
-    with pytest.raises(ValueError, match="TNCell"):
+    with pytest.raises(ValueError, match="TNCell") as err:
         TNCell(**kw)
+    for v in kw.values():                                   # the message names the offending value
+        assert repr(v) in str(err.value), str(err.value)
 
 
 @pytest.mark.parametrize("kw", [{"k1": 1.2}, {"efficiency": 1.5}, {"efficiency": 0.0}, {"k1": -0.1},
                                 {"index": 0.5}])
 def test_unphysical_polarizer_parameters(kw):
-    with pytest.raises(ValueError, match="SheetPolarizer"):
+    with pytest.raises(ValueError, match="SheetPolarizer") as err:
         SheetPolarizer(**kw)
+    name, v = next(iter(kw.items()))
+    assert name in str(err.value) and repr(v) in str(err.value), str(err.value)

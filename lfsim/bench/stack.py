@@ -2,8 +2,11 @@
 
 Full run: the whole 1920×1080 prototype panel, T = 4, two eyes 75 cm away; quick: a 480×270
 native-pitch crop. The TN response table is built (or loaded from the cache) once, before the
-timings, and reported separately. Rungs are timed side by side in the same process; ratios are
-relative to the ``ideal`` rung.
+timings, and reported separately. Rungs are timed side by side in the same process (Dr.Jit LLVM
+backend, the default), each after a small warm-up call that compiles its kernels; the polarized
+rungs are also timed with the numpy reference (``backend="numpy"``) and the largest difference
+between the two implementations is reported. Machine-independent figures: each rung's time
+relative to the ``ideal`` rung, and the Dr.Jit speed-up over numpy.
 """
 
 from __future__ import annotations
@@ -33,16 +36,29 @@ def run(quick: bool) -> dict:
     t0 = time.perf_counter()
     stack_tables(stack)                       # from the disk cache if present
     t_table = time.perf_counter() - t0
-    rec = {"size": [W, H], "rank": T, "views": 2, "table_seconds": t_table, "rungs": {}}
+    rec = {"size": [W, H], "rank": T, "views": 2, "table_seconds": t_table, "backend": "llvm", "rungs": {}}
     print(f"stack table (build or cache load): {t_table:.2f} s")
-    print(f"{'rung':10s} {'seconds':>9s} {'× ideal':>8s}   ({W}x{H}, T={T}, 2 views)")
+    print(f"{'rung':10s} {'seconds':>9s} {'× ideal':>8s} {'numpy s':>9s} {'speed-up':>9s} {'max |Δ|':>9s}"
+          f"   ({W}x{H}, T={T}, 2 views)")
     base = None
     for rung in RUNGS:
-        simulate((front[:1, :8, :8], rear[:1, :8, :8]), eyes, disp.crop(8, 8), model=rung)   # warm-up
+        small = (front[:1, :8, :8], rear[:1, :8, :8])
+        simulate(small, eyes, disp.crop(8, 8), model=rung)                  # warm-up (kernel compilation)
         t0 = time.perf_counter()
-        simulate((front, rear), eyes, disp, model=rung)
+        v = simulate((front, rear), eyes, disp, model=rung)
         dt = time.perf_counter() - t0
         base = dt if base is None else base
-        rec["rungs"][rung] = {"seconds": dt, "ratio_to_ideal": dt / base}
-        print(f"{rung:10s} {dt:9.3f} {dt / base:8.1f}")
+        r = {"seconds": dt, "ratio_to_ideal": dt / base}
+        line = f"{rung:10s} {dt:9.3f} {dt / base:8.2f}"
+        if rung in ("tn", "prototype"):
+            simulate(small, eyes, disp.crop(8, 8), model=rung, backend="numpy")
+            t0 = time.perf_counter()
+            ref = simulate((front, rear), eyes, disp, model=rung, backend="numpy")
+            dn = time.perf_counter() - t0
+            diff = float(np.max(np.abs(v - ref)))
+            r.update({"numpy_seconds": dn, "speedup_vs_numpy": dn / dt, "max_abs_diff_vs_numpy": diff})
+            line += f" {dn:9.3f} {dn / dt:8.1f}× {diff:9.1e}"
+            del ref
+        rec["rungs"][rung] = r
+        print(line, flush=True)
     return rec

@@ -1,5 +1,7 @@
 """``lfsim simulate MASKS (--eye-cm X,Y,Z ... | --viewer-cm X,Y,Z | --camera-cm X,Y,Z) [--model RUNG]
-[--target VIEWS] --out PERCEIVED [--metrics JSON]``: masks → perceived views through the stack.
+[--target VIEWS] --out PERCEIVED [--metrics JSON]``: masks → perceived views through the stack;
+``lfsim simulate --replay RECORDING [--model RUNG] [--metrics JSON]``: re-simulate a recorded live
+session (:func:`lfsim.driver.recording.replay`) at the true eye positions and print its summary.
 
 Renders what eyes (or a camera) see through the simulated dual-LCD stack (:func:`lfsim.stack.
 simulate`) and writes them as a views file (``lfsim.save_views``). Given ``--target VIEWS`` it
@@ -34,16 +36,25 @@ def add_parser(subparsers):
     p = subparsers.add_parser(
         "simulate", help="render perceived views of a mask file through the simulated LCD stack",
         description="Simulate what eyes or a camera see through the dual-LCD stack showing MASKS.")
-    p.add_argument("masks", metavar="MASKS", help="mask file (from `lfsim factorize`)")
+    p.add_argument("masks", metavar="MASKS", nargs="?", help="mask file (from `lfsim factorize`)")
+    p.add_argument("--replay", metavar="RECORDING",
+                   help="re-simulate a recorded `lfsim drive --live` session (its --record folder) at the "
+                        "true eye positions instead of a mask file; --model picks the simulator "
+                        "(default ideal), --metrics writes the per-frame report")
+    p.add_argument("--max-frames", type=int, default=200, metavar="N",
+                   help="with --replay: evaluate at most N frames (default 200)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--eye-cm", action="append", metavar="X,Y,Z", help="an eye point, cm (repeatable)")
     where.add_argument("--viewer-cm", metavar="X,Y,Z", help="head centre, cm: two eyes --ipd-cm apart")
     where.add_argument("--camera-cm", metavar="X,Y,Z", help="a single camera point, cm")
     p.add_argument("--ipd-cm", type=float, default=6.5, help="interpupillary distance for --viewer-cm (default 6.5)")
-    p.add_argument("--model", "-m", choices=RUNGS, default=DEFAULT_RUNG,
-                   help=f"stack model rung (default {DEFAULT_RUNG}; docs/physics.md)")
+    p.add_argument("--model", "-m", choices=RUNGS, default=None,
+                   help=f"stack model rung (default {DEFAULT_RUNG}, with --replay ideal; docs/physics.md)")
+    p.add_argument("--backend", choices=("llvm", "cuda", "numpy"), default=None,
+                   help="implementation of the polarized rungs: Dr.Jit CPU (llvm, default), GPU (cuda) "
+                        "or the numpy reference")
     p.add_argument("--target", metavar="VIEWS", help="target views to score against (and their eyes)")
-    p.add_argument("--out", "-o", required=True, metavar="PERCEIVED", help="output views file (.exr)")
+    p.add_argument("--out", "-o", metavar="PERCEIVED", help="output views file (.exr; required unless --replay)")
     p.add_argument("--metrics", metavar="JSON", help="write PSNR per view and settings as JSON")
     p.add_argument("--compare", action="store_true", help="with --target: PSNR of every rung (rung report)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress messages")
@@ -66,14 +77,48 @@ def _eyes(args, targets_eyes):
     raise ValueError("give the eye positions (--eye-cm, --viewer-cm or --camera-cm) or --target VIEWS")
 
 
+def _replay(args) -> int:
+    import json
+
+    from ..driver.recording import replay
+
+    if args.masks is not None or args.out is not None or args.target is not None:
+        raise ValueError("--replay RECORDING takes no MASKS, --out or --target (the recording holds the masks "
+                         "and re-creates the targets); use --metrics JSON for the per-frame report")
+    if args.max_frames is not None and args.max_frames < 1:
+        raise ValueError(f"--max-frames must be >= 1, got {args.max_frames}")
+    sim = args.model or "ideal"
+    if sim != "ideal" and args.backend is not None:
+        from ..stack import simulate
+
+        def sim(m, e, d, _model=args.model, _be=args.backend):
+            return simulate(m, e, d, model=_model, backend=_be)
+        sim.__name__ = f"stack:{args.model}"
+    rep = replay(args.replay, simulator=sim, max_frames=args.max_frames, out=args.metrics)
+    summ = rep.summary()
+    print(json.dumps(summ, indent=2))
+    for note in rep.notes:
+        print(f"note: {note}", file=sys.stderr)
+    return 0
+
+
 def run(args) -> int:
     import numpy as np
 
     from .._files import atomic_write_json
     from ..io import load_masks, load_views, save_views
     from ..stack import rung_report, simulate
+    from ..stack.ladder import DEFAULT_RUNG
     from ..stack.sampling import constrained
 
+    if args.replay is not None:
+        return _replay(args)
+    if args.masks is None:
+        raise ValueError("give a MASKS file (or --replay RECORDING)")
+    if args.out is None:
+        raise ValueError("--out PERCEIVED is required (the views file to write)")
+    if args.model is None:
+        args.model = DEFAULT_RUNG
     masks = load_masks(args.masks)
     targets = t_eyes = None
     if args.target:
@@ -88,7 +133,7 @@ def run(args) -> int:
     say = (lambda m: None) if args.quiet else (lambda m: print(f"[simulate] {m}", file=sys.stderr, flush=True))
     say(f"{args.model}: {eyes.shape[0]} view(s) of {masks.display.width}x{masks.display.height}, T={masks.rank}")
     t0 = time.perf_counter()
-    views = simulate(masks, eyes, masks.display, model=args.model, progress=say)
+    views = simulate(masks, eyes, masks.display, model=args.model, progress=say, backend=args.backend)
     seconds = time.perf_counter() - t0
     save_views(args.out, np.maximum(views, 0.0), eyes, masks.display,
                meta={"source": "lfsim simulate", "masks": str(args.masks), "model": args.model,

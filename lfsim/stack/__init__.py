@@ -13,13 +13,13 @@ from .calibration import calibration_residual, drive_calibration, eye_directions
 from .compensation import (angular_gain, beta_map, compensation_study, fit_angular_falloff, model_ray_gain,
                            stack_white)
 from .elements import Backlight, Diffuser, LCResponse, Misalignment
-from .ladder import DEFAULT_RUNG, RUNGS, StackParams, psnr_views, rung_report, simulate
+from .ladder import DEFAULT_RUNG, RUNGS, StackParams, perceived_luminance, psnr_views, rung_report, simulate
 from .panel import LCDStack, StackTables, stack_tables
 from .polarizer import SheetPolarizer
 from .tn_cell import DirectorProfile, TNCell, gooch_tarry_parallel
 
 __all__ = [
-    "simulate", "StackParams", "RUNGS", "DEFAULT_RUNG", "rung_report", "psnr_views",
+    "simulate", "StackParams", "RUNGS", "DEFAULT_RUNG", "rung_report", "psnr_views", "perceived_luminance",
     "LCDStack", "StackTables", "stack_tables",
     "SheetPolarizer", "TNCell", "DirectorProfile", "gooch_tarry_parallel",
     "Backlight", "Diffuser", "Misalignment", "LCResponse",

@@ -33,8 +33,9 @@ class Backlight:
     Parameters
     ----------
     luminance_cd_m2 : float
-        On-axis luminance at the panel centre, cd/m² (sets the absolute scale of
-        :func:`lfsim.stack.simulate`'s optional ``absolute`` output; views are otherwise relative).
+        On-axis luminance of the backlight at the panel centre, cd/m²: the absolute scale of
+        :func:`lfsim.stack.perceived_luminance` (the views of :func:`lfsim.stack.simulate` are
+        relative).
     nonuniformity : float
         Fractional luminance drop at the panel corners, quadratic in the distance from the
         centre (0.1: corners 10 % darker). [0, 1).

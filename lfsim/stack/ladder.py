@@ -6,12 +6,15 @@ rung           what it models                                                   
 ``ideal``      the multiplicative stack of the factorization core (``lfsim.reconstruct``)  1×
 ``gamma``      ideal × the paper's angle-dependent brightness ``exp(−θ²/a² − φ²/b²)``      ~1×
                (a, b fitted to the TN stack, §4.2.3)
-``tn``         polarization model: sheet polarizers (finite extinction, off-axis leak),    ~4×
+``tn``         polarization model: sheet polarizers (finite extinction, off-axis leak),    ~1×
                two TN cells (director from Frank–Oseen, extended Jones per ray and
                colour), 8-bit drive with on-axis calibration, backlight cos^m falloff
-``prototype``  tn + backlight non-uniformity + diffuser (blur, depolarization) +           ~12×
+``prototype``  tn + backlight non-uniformity + diffuser (blur, depolarization) +           ~1.3×
                front-panel misalignment + LC temporal response
 =============  =======================================================================  ==========
+
+Cost: time relative to ``ideal`` with the Dr.Jit backend (default); the numpy reference
+(``backend="numpy"``) of the polarized rungs is 5–20× slower (``python -m lfsim.bench --only stack``).
 
 All rungs return perceived views ``(N, H, W, 3)`` float32 in the factorization's units: the
 time average over the T sub-frames, normalised so that both layers at full transmittance seen
@@ -23,6 +26,7 @@ rung (:data:`DEFAULT_RUNG`) is chosen from it (``docs/physics.md``).
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field, replace
 
@@ -33,7 +37,8 @@ from .elements import Backlight, Diffuser, LCResponse, Misalignment
 from .panel import LCDStack, StackTables, dot4, stack_tables
 from .sampling import bilinear, constrained, ideal_views, layer_coords, texel_directions
 
-__all__ = ["simulate", "StackParams", "RUNGS", "DEFAULT_RUNG", "rung_report", "check_masks", "psnr_views"]
+__all__ = ["simulate", "StackParams", "RUNGS", "DEFAULT_RUNG", "rung_report", "check_masks", "psnr_views",
+           "perceived_luminance"]
 
 #: Rungs from cheapest to most complete.
 RUNGS = ("ideal", "gamma", "tn", "prototype")
@@ -118,8 +123,12 @@ def check_masks(masks, display: Display):
     for name, a in (("front", front), ("rear", rear)):
         if a.ndim != 4 or a.shape[1:] != (H, W, 3):
             raise ValueError(f"masks.{name} has shape {a.shape}, but the display is {W}x{H}: expected (T, {H}, {W}, 3)")
-        if not np.all(np.isfinite(a)) or a.min() < 0 or a.max() > 1:
-            raise ValueError(f"masks.{name} must be finite transmittances in [0, 1]")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"masks.{name} must be finite transmittances in [0, 1], found "
+                             f"{int(np.count_nonzero(~np.isfinite(a)))} non-finite value(s)")
+        if a.size and (a.min() < 0 or a.max() > 1):
+            raise ValueError(f"masks.{name} must be transmittances in [0, 1], found values in "
+                             f"[{float(a.min()):g}, {float(a.max()):g}]")
     if front.shape != rear.shape:
         raise ValueError(f"front {front.shape} and rear {rear.shape} masks differ in shape")
     return front, rear
@@ -160,22 +169,33 @@ def drive_levels(masks, response) -> np.ndarray:
     Uses :meth:`lfsim.calibration.DriveCalibration.drive_levels` through a 2^16-entry look-up
     table of the mask value (exact up to 1/65535 in transmittance).
     """
+    lut = _level_luts(response)
+    out = np.empty(masks.shape, dtype=np.int64)
+    for ch in range(3):
+        q = np.rint(np.clip(masks[..., ch], 0.0, 1.0) * np.float32(65535)).astype(np.int64)
+        out[..., ch] = np.take(lut[ch], q)
+    return out
+
+
+def _level_luts(response) -> np.ndarray:
+    """``(3, 65536)`` int64: drive level for the mask value ``q / 65535`` per channel."""
     from ..calibration import DriveCalibration
 
     K = response.shape[1]
     bits = int(round(math.log2(K)))
     grid = np.linspace(0.0, 1.0, 65536)
-    out = np.empty(masks.shape, dtype=np.int64)
-    for ch in range(3):
-        lut = DriveCalibration(response[ch], bits, "on-axis").drive_levels(grid).astype(np.int64)
-        q = np.rint(np.clip(masks[..., ch], 0.0, 1.0) * np.float32(65535)).astype(np.int64)
-        out[..., ch] = np.take(lut, q)
-    return out
+    return np.stack([DriveCalibration(response[ch], bits, "on-axis").drive_levels(grid).astype(np.int64)
+                     for ch in range(3)])
+
+
+def _calibration_luts(curves0) -> dict:
+    """On-axis calibration look-up tables ``{"front": (3, 65536), "rear": (3, 65536)}`` (int64)."""
+    return {name: _level_luts(curves0[name]) for name in ("front", "rear")}
 
 
 # --------------------------------------------------------------------------- simulate
 def simulate(masks, eyes, display: Display, *, model: str = DEFAULT_RUNG, params: StackParams | None = None,
-             progress=None) -> np.ndarray:
+             progress=None, backend: str | None = None) -> np.ndarray:
     """Perceived views of the masks through the simulated dual-LCD stack.
 
     Parameters
@@ -192,6 +212,11 @@ def simulate(masks, eyes, display: Display, *, model: str = DEFAULT_RUNG, params
         Element parameters (defaults: the prototype, ``docs/physics.md``).
     progress : callable(str), optional
         Called with a short message per view.
+    backend : {"llvm", "cuda", "numpy"}, optional
+        Implementation of the polarized rungs (``tn``, ``prototype``): Dr.Jit on the CPU
+        (``"llvm"``, default; ``$LFSIM_STACK_BACKEND`` overrides the default) or GPU
+        (``"cuda"``), or the numpy reference (``"numpy"``, ~10× slower; the tests compare the
+        two). The ``ideal`` and ``gamma`` rungs use the core's ``lfsim.reconstruct``.
 
     Returns
     -------
@@ -216,7 +241,32 @@ def simulate(masks, eyes, display: Display, *, model: str = DEFAULT_RUNG, params
                                                           falloff_exponent=params.backlight.falloff_exponent)
         gain = angular_gain(display, eyes, a, b)                      # (N, H, W)
         return (_ideal(front, rear, display, eyes, masks) * gain[..., None]).astype(np.float32)
-    return _polarized(front, rear, display, eyes, params, full=(model == "prototype"), progress=progress)
+    be = backend or os.environ.get("LFSIM_STACK_BACKEND") or "llvm"
+    from .jit import STACK_BACKENDS
+
+    if be not in STACK_BACKENDS:
+        raise ValueError(f"unknown stack backend {be!r}; choose one of {', '.join(STACK_BACKENDS)}")
+    full = model == "prototype"
+    if be == "numpy":
+        return _polarized(front, rear, display, eyes, params, full=full, progress=progress)
+    from .jit import polarized_views
+
+    levels = None if params.calibration == "on-axis" else _levels(front, rear, display, eyes, params, be)
+    return polarized_views(front, rear, display, eyes, params, full=full, backend=be, progress=progress,
+                           levels=levels)
+
+
+def _levels(front, rear, display, eyes, params, backend="llvm"):
+    """Drive levels ``(lf, lg)`` of the "tracked" and "raw" calibrations (int64, masks' shape)."""
+    K = 2 ** display.bit_depth
+    if params.calibration == "tracked":
+        from .jit import inverter
+
+        tab = stack_tables(params.stack)
+        point = np.mean(eyes, axis=0) if params.calibration_point_m is None else \
+            check_eyes(np.asarray(params.calibration_point_m).reshape(1, 3), name="calibration_point_m")[0]
+        return _tracked_levels(tab, front, rear, display, point, params.tile_px, K, invert=inverter(backend))
+    return np.rint(front * (K - 1)).astype(np.int64), np.rint(rear * (K - 1)).astype(np.int64)
 
 
 def _ideal(front, rear, display, eyes, masks):
@@ -247,8 +297,22 @@ def _gather_curve(curve, tid, level) -> np.ndarray:
     return np.take(flat, tid * K + level).view(np.float32).reshape(level.shape + (4,))
 
 
-def _tracked_levels(tab: StackTables, front, rear, display: Display, point, tile_px: int, K: int):
-    """Drive levels from per-tile responses toward ``point`` (each normalised to its own white)."""
+def _invert_numpy(flat, masks_ch, tid, K):
+    """Nearest level of the per-tile monotone responses ``flat`` (tile ``j`` offset by 2j) for
+    every mask value (``(T, H, W)``, tile map ``tid``): int64 ``(T, H, W)``."""
+    q = np.clip(masks_ch, 0.0, 1.0).astype(np.float64) + 2.0 * tid[None]
+    hi = np.clip(np.searchsorted(flat, q, side="left"), 1, flat.size - 1)
+    lo = hi - 1
+    pick = np.where(np.abs(flat[lo] - q) <= np.abs(flat[hi] - q), lo, hi)
+    return np.clip(pick - tid[None] * K, 0, K - 1)
+
+
+def _tracked_levels(tab: StackTables, front, rear, display: Display, point, tile_px: int, K: int, invert=None):
+    """Drive levels from per-tile responses toward ``point`` (each normalised to its own white).
+
+    ``invert``: the inversion :func:`_invert_numpy` (default) or its Dr.Jit twin (same result).
+    """
+    invert = _invert_numpy if invert is None else invert
     tid_f, fx, fy = _tiles(display, point, display.front_z, tile_px)
     tid_g, gx, gy = _tiles(display, point, display.rear_z, tile_px)
     lf = np.empty(front.shape, dtype=np.int64)
@@ -256,22 +320,20 @@ def _tracked_levels(tab: StackTables, front, rear, display: Display, point, tile
     n = fx.size
     base = (2.0 * np.arange(n))[:, None]                               # offsets make one sorted array
     for ch in range(3):
-        rg = tab.tile_curves("rear", ch, gx, gy, K).astype(np.float64)    # (n, K, 4)
-        tg = rg[..., 0] + rg[..., 1]
+        rg = tab.tile_curves("rear", ch, gx, gy, K)                        # (n, K, 4) float32
+        tg = rg[..., 0].astype(np.float64) + rg[..., 1].astype(np.float64)
+        del rg
         rf = tab.tile_curves("front", ch, fx, fy, K).astype(np.float64)
         # the front response with the rear at its brightest level seen along the same direction
-        rw = tab.tile_curves("rear", ch, fx, fy, K).astype(np.float64)
-        rw = rw[np.arange(n), np.argmax(rw[..., 0] + rw[..., 1], axis=1)]
+        rw = tab.tile_curves("rear", ch, fx, fy, K)
+        best = np.argmax(rw[..., 0].astype(np.float64) + rw[..., 1].astype(np.float64), axis=1)
+        rw = rw[np.arange(n), best].astype(np.float64)
         tf = np.einsum("nkc,nc->nk", rf, rw)
         for t_resp, masks, tid, out in ((tg, rear, tid_g, lg), (tf, front, tid_f, lf)):
             env = np.maximum.accumulate(t_resp, axis=1)
             env = env / env[:, -1:]
             flat = (env + base).ravel()
-            q = np.clip(masks[..., ch], 0.0, 1.0).astype(np.float64) + 2.0 * tid[None]
-            hi = np.clip(np.searchsorted(flat, q, side="left"), 1, flat.size - 1)
-            lo = hi - 1
-            pick = np.where(np.abs(flat[lo] - q) <= np.abs(flat[hi] - q), lo, hi)
-            out[..., ch] = np.clip(pick - tid[None] * K, 0, K - 1)
+            out[..., ch] = invert(flat, masks[..., ch], tid, K)
     return lf, lg
 
 
@@ -351,6 +413,28 @@ def _polarized(front, rear, display, eyes, params: StackParams, *, full: bool, p
                     acc += dot4(F, G) + c1 * (dot4(F, dG) + dot4(dF, G)) + c2 * dot4(dF, dG)
             out[i, ..., ch] = acc / (T * i_ref[ch])
     return out
+
+
+def perceived_luminance(views, display: Display, *, model: str = DEFAULT_RUNG,
+                        params: StackParams | None = None) -> np.ndarray:
+    """Absolute luminance of views from :func:`simulate`, cd/m² ``(N, H, W, 3)`` float32.
+
+    ``views`` are relative (1 = both layers white, seen on-axis at the panel centre); this scales
+    them by the backlight's ``luminance_cd_m2`` times the stack's on-axis white transmittance per
+    channel: 1 for the lossless ``ideal``/``gamma`` stacks, and for ``tn``/``prototype`` the
+    polarizers' and cells' white-white transmittance of unpolarized light (about k1³/2 ≈ 0.33
+    with the default polarizers), from the same tables :func:`simulate` uses.
+    """
+    if model not in RUNGS:
+        raise ValueError(f"unknown stack model {model!r}; choose one of {', '.join(RUNGS)}")
+    params = StackParams() if params is None else params
+    views = np.asarray(views, dtype=np.float32)
+    if views.ndim != 4 or views.shape[-1] != 3:
+        raise ValueError(f"views must be (N, H, W, 3), got shape {views.shape}")
+    white = np.ones(3)
+    if model in ("tn", "prototype"):
+        white = on_axis_responses(stack_tables(params.stack), display.bit_depth)["white"]
+    return (views * (params.backlight.luminance_cd_m2 * white).astype(np.float32)).astype(np.float32)
 
 
 # --------------------------------------------------------------------------- PSNR and the rung report

@@ -253,11 +253,14 @@ class StackTables:
         dirv = np.zeros((L, idx.shape[0], 4), dtype=np.float32)
         for q in range(4):
             dirv += w[None, :, q, None] * flat[:, idx[:, q], :]
+        dirv = np.ascontiguousarray(dirv.transpose(1, 0, 2))                # (n, L, 4), small
         x = np.linspace(0.0, L - 1.0, int(levels))
         l0 = np.minimum(np.floor(x).astype(np.int64), L - 2)
-        f = (x - l0).astype(np.float32)[:, None, None]
-        curve = dirv[l0] * (1 - f) + dirv[l0 + 1] * f                       # (levels, n, 4)
-        return np.ascontiguousarray(curve.transpose(1, 0, 2))
+        f = (x - l0).astype(np.float32)[None, :, None]
+        curve = np.take(dirv, l0, axis=1)                                   # (n, levels, 4)
+        curve *= 1 - f
+        curve += np.take(dirv, l0 + 1, axis=1) * f
+        return curve
 
 
 def stack_tables(stack: LCDStack | None = None, *, use_disk_cache: bool = True) -> StackTables:
