@@ -11,7 +11,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_json"]
+__all__ = ["atomic_path", "atomic_write_text", "atomic_write_json", "cache_root"]
 
 
 @contextlib.contextmanager
@@ -48,3 +48,13 @@ def atomic_write_text(path, text: str) -> None:
 def atomic_write_json(path, obj, *, indent: int = 2) -> None:
     """Write ``obj`` as JSON to ``path`` atomically (NaN/Inf are refused)."""
     atomic_write_text(path, json.dumps(obj, indent=indent, allow_nan=False, sort_keys=False) + "\n")
+
+
+def cache_root() -> Path:
+    """lfsim's cache folder: ``$LFSIM_CACHE`` if set, else ``~/.cache/lfsim``.
+
+    Each stage keeps its own sub-folder (``render/``, ``stack/``); ``lfsim cache --clear``
+    empties the render cache.
+    """
+    env = os.environ.get("LFSIM_CACHE")
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "lfsim"

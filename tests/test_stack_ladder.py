@@ -20,7 +20,7 @@ def _cache(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     path = tmp_path_factory.getbasetemp() / "lfsim-stack-cache"
     path.mkdir(exist_ok=True)
-    mp.setenv("LFSIM_CACHE_DIR", str(path))
+    mp.setenv("LFSIM_CACHE", str(path))
     yield
     mp.undo()
 

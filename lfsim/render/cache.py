@@ -16,24 +16,17 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from .._files import atomic_path
+from .._files import atomic_path, cache_root
 
 __all__ = ["CACHE_VERSION", "cache_root", "cache_key", "RenderCache"]
 
 #: Bump when the renderer changes what a cached view would contain.
 CACHE_VERSION = 1
-
-
-def cache_root() -> Path:
-    """``$LFSIM_CACHE`` if set, else ``~/.cache/lfsim``."""
-    env = os.environ.get("LFSIM_CACHE")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "lfsim"
 
 
 def cache_key(payload: dict) -> str:

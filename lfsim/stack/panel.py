@@ -19,19 +19,19 @@ off-axis leak and (partial) depolarization, and a per-ray cost of one 4-term dot
 are expressed in the smooth transverse basis of the exit ray (:func:`lfsim.stack.jones.
 smooth_basis_rotation`) and tabulated over (drive code, kx, ky) for each colour channel's
 wavelength; the table is built once per stack and cached (in memory and as ``.npz`` under the
-cache folder: ``$LFSIM_CACHE_DIR`` or ``~/.cache/lfsim``).
+cache folder: ``$LFSIM_CACHE`` or ``~/.cache/lfsim``).
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
-import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .._files import cache_root
 from .jones import check_directions, smooth_basis_rotation
 from .polarizer import SheetPolarizer
 from .tn_cell import TNCell
@@ -48,9 +48,8 @@ TABLE_VERSION = 1
 
 
 def cache_dir() -> Path:
-    """Folder for cached response tables: ``$LFSIM_CACHE_DIR/stack`` or ``~/.cache/lfsim/stack``."""
-    base = os.environ.get("LFSIM_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "lfsim")
-    return Path(base) / "stack"
+    """Folder for cached response tables: ``$LFSIM_CACHE/stack`` or ``~/.cache/lfsim/stack``."""
+    return cache_root() / "stack"
 
 
 def dot4(a, b):
