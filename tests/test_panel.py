@@ -12,16 +12,7 @@ from lfsim.stack.characterize import (conoscope, effective_gamma, fit_panel_fall
 from lfsim.stack.characterize import test_card as make_card
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory):
-    """A table cache private to this pytest session (shared by the stack test modules, so each
-    table is built once per session; never ~/.cache/lfsim)."""
-    mp = pytest.MonkeyPatch()
-    path = tmp_path_factory.getbasetemp() / "lfsim-stack-cache"
-    path.mkdir(exist_ok=True)
-    mp.setenv("LFSIM_CACHE", str(path))
-    yield
-    mp.undo()
+pytestmark = pytest.mark.usefixtures("stack_table_cache")
 
 
 @pytest.fixture(scope="module")

@@ -12,17 +12,6 @@ from lfsim.render import (RenderCache, RenderSettings, cache_key, choose_setting
 from lfsim.render.sampling import render_adaptive
 
 
-@pytest.fixture
-def variant():
-    mi = pytest.importorskip("mitsuba")
-    if "llvm_ad_rgb" not in mi.variants():
-        pytest.skip("Mitsuba variant llvm_ad_rgb not available")
-    try:
-        mi.set_variant("llvm_ad_rgb")
-    except (ImportError, RuntimeError) as exc:
-        pytest.skip(f"llvm_ad_rgb cannot be set: {exc}")
-    return "llvm_ad_rgb"
-
 
 @pytest.fixture
 def tiny():

@@ -12,18 +12,6 @@ from lfsim.render import (project_to_pixel, raycast_textured_plane, render_views
 PP = 0.0311e-2
 
 
-@pytest.fixture
-def variant():
-    """llvm_ad_rgb, set here (an entry point); skip cleanly where it is missing."""
-    mi = pytest.importorskip("mitsuba")
-    if "llvm_ad_rgb" not in mi.variants():
-        pytest.skip("Mitsuba variant llvm_ad_rgb not available")
-    try:
-        mi.set_variant("llvm_ad_rgb")
-    except (ImportError, RuntimeError) as exc:      # no working LLVM backend
-        pytest.skip(f"llvm_ad_rgb cannot be set: {exc}")
-    return "llvm_ad_rgb"
-
 
 def marker_scene(tmp_path, x, y, z, radius):
     """An emissive disk facing the viewer (radius metres) on black: the point marker."""

@@ -13,17 +13,6 @@ HALF_W, HALF_H = 0.5 * 1920 * 0.0311e-2, 0.5 * 1080 * 0.0311e-2
 VIEWER = np.array([0.0, 0.0, 0.75])
 
 
-@pytest.fixture
-def variant():
-    mi = pytest.importorskip("mitsuba")
-    if "llvm_ad_rgb" not in mi.variants():
-        pytest.skip("Mitsuba variant llvm_ad_rgb not available")
-    try:
-        mi.set_variant("llvm_ad_rgb")
-    except (ImportError, RuntimeError) as exc:
-        pytest.skip(f"llvm_ad_rgb cannot be set: {exc}")
-    return "llvm_ad_rgb"
-
 
 def load(name, **params):
     import mitsuba as mi

@@ -9,16 +9,7 @@ import lfsim
 from lfsim.cli import main
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory):
-    """A table cache private to this pytest session (shared by the stack test modules, so each
-    table is built once per session; never ~/.cache/lfsim)."""
-    mp = pytest.MonkeyPatch()
-    path = tmp_path_factory.getbasetemp() / "lfsim-stack-cache"
-    path.mkdir(exist_ok=True)
-    mp.setenv("LFSIM_CACHE", str(path))
-    yield
-    mp.undo()
+pytestmark = pytest.mark.usefixtures("stack_table_cache")
 
 
 @pytest.fixture
