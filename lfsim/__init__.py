@@ -39,6 +39,7 @@ _API = {
     # factorization core
     "factorize": "factorize",
     "FactorizeResult": "factorize",
+    "Factorizer": "factorize",
     "METHODS": "factorize",
     "reconstruct": "factorize",
     "compare_methods": "factorize",

@@ -202,6 +202,44 @@ def test_core_variants_identical(small_display, two_eyes, views2, monkeypatch, f
     np.testing.assert_allclose(out[True][1], out[False][1], rtol=1e-6)
 
 
+def test_rear_view_loop_bit_identical_to_unrolled(monkeypatch):
+    """The rear texel pass's recorded view loop (N > UNROLL_VIEWS_REAR) and the unrolled one give
+    the same masks bit for bit (same views, same order, same operations)."""
+    import lfsim.factorize.exact as ex
+
+    d = lfsim.Display.prototype().crop(36, 24)
+    eyes = lfsim.conventional_eyes(15.0, 6, 0.75)
+    views = planes_views(eyes, d, seed=4)
+    prob = prepare(views, eyes, d, rank=2, beta=0.3, iterations=3, seed=1)
+    out = []
+    for unroll in (8, 2):
+        monkeypatch.setattr(ex, "UNROLL_VIEWS_REAR", unroll)
+        core = ExactCore(prob)
+        core.upload_layers(prob.front0, prob.rear0)
+        _, hist = core.iterate(3)
+        out.append((core.download_layers(), [h["energy"] for h in hist]))
+    np.testing.assert_array_equal(out[0][0][0], out[1][0][0])
+    np.testing.assert_array_equal(out[0][0][1], out[1][0][1])
+    np.testing.assert_allclose(out[0][1], out[1][1], rtol=1e-12)
+
+
+def test_energy_reduction_modes_agree(small_display, two_eyes, views2, monkeypatch):
+    """The energy sum fused into the ray pass, per view row (default) or into one slot: same
+    masks bit for bit, energies equal to float64 summation-order rounding."""
+    prob = prepare(views2, two_eyes, small_display, rank=2, beta=0.5, iterations=3, seed=2)
+    out = {}
+    for mode in ("rows", "local"):
+        monkeypatch.setattr(ExactCore, "energy_reduce", mode)
+        core = ExactCore(prob)
+        core.upload_layers(prob.front0, prob.rear0)
+        e0, hist = core.iterate(3)
+        out[mode] = (core.download_layers(), [e0] + [h["energy"] for h in hist], [h["psnr_db"] for h in hist])
+    np.testing.assert_array_equal(out["rows"][0][0], out["local"][0][0])
+    np.testing.assert_array_equal(out["rows"][0][1], out["local"][0][1])
+    np.testing.assert_allclose(out["rows"][1], out["local"][1], rtol=1e-12)
+    np.testing.assert_allclose(out["rows"][2], out["local"][2], rtol=1e-12)
+
+
 def test_random_init_distribution():
     f, g = random_init(3, (40, 50), seed=0)
     lo, hi = INIT_RANGE

@@ -102,14 +102,14 @@ def _retarget(core, eyes, display, seed):
     views = planes_views(eyes, display, seed=seed)
     p = prepare(views, eyes, display, rank=core.T, beta=0.3, iterations=0)
     core.set_geometry(p.eyes, p.mask)
-    core.set_targets(p.views, p.beta, p.gain)
+    core.set_targets(p.views, p.beta_scalar, p.gain)
     return views
 
 
 def test_new_eyes_on_one_core_match_reference_and_then_replay():
     """``set_geometry`` + ``set_targets`` with eyes of the same count on one core: the result is
-    that of the new eyes, not of the recorded ones, and once re-recorded for the new tables the
-    step replays (no recording per call)."""
+    that of the new eyes, not of the recorded ones, and the step recorded once replays for the
+    new tables and for another core of the same shapes (no recording per call)."""
     d = lfsim.Display.prototype().crop(48, 32)
     eyes_a = lfsim.eyes_from_head([0.0, 0.0, 0.75])
     views_a = planes_views(eyes_a, d, seed=2)
@@ -118,6 +118,7 @@ def test_new_eyes_on_one_core_match_reference_and_then_replay():
     core.upload_layers(prob.front0, prob.rear0)
     core.iterate(3)
     static = core._consts()["static"]
+    n0 = core._frozen.n_recordings
     for k, dx in enumerate((0.004, -0.003, 0.011)):
         eyes = eyes_a + np.array([dx, 0.002 * k, 0.0])
         views = _retarget(core, eyes, d, seed=10 + k)
@@ -133,26 +134,35 @@ def test_new_eyes_on_one_core_match_reference_and_then_replay():
             e0b, histb = core.iterate(4)
             assert [h["energy"] for h in histb] == [h["energy"] for h in hist] and e0b == e0
             runs.append(core._frozen.n_recordings)
-        # Dr.Jit 1.5 re-records a fresh recording once (its first dry run fails), then replays
-        assert runs[2] == runs[1] <= runs[0] + 1
+        # the uploads are Dr.Jit-owned (aligned) copies, so new tables of the same shapes have
+        # the same key: the step recorded for the first eyes replays for all later ones
+        assert runs == [n0] * 3
+    # a second core of the same shapes shares the recording
+    other = ExactCore(prob)
+    other.upload_layers(prob.front0, prob.rear0)
+    e0c, histc = other.iterate(4)
+    assert other._frozen.n_recordings == n0
+    front, rear = other.download_layers()
+    _check_against_reference(views_a, eyes_a, d, rank=2, beta=0.3, iterations=4, front0=prob.front0,
+                             rear0=prob.rear0, history=histc, front=front, rear=rear, initial_energy=e0c)
 
 
 def test_new_eyes_with_other_tap_counts_re_record_and_match_reference():
     """An eye 4 cm from the panel needs 4 adjoint taps per axis on the front layer (3 at 75 cm):
-    the Python-level tap counts are part of the frozen step's key, so it is re-recorded."""
+    the Python-level tap counts select another frozen step, which is recorded for them."""
     d = lfsim.Display.prototype().crop(40, 28)
     eyes_a = lfsim.eyes_from_head([0.0, 0.0, 0.75])
     prob = prepare(planes_views(eyes_a, d, seed=3), eyes_a, d, rank=3, beta=0.3, iterations=0, seed=1)
     core = ExactCore(prob)
     core.upload_layers(prob.front0, prob.rear0)
     core.iterate(3)
-    n_rec, static = core._frozen.n_recordings, core._consts()["static"]
+    frozen_a, static = core._frozen, core._consts()["static"]
     eyes_b = np.array([[0.001, 0.0, 0.04], [0.0, 0.001, 0.75]])
     views_b = _retarget(core, eyes_b, d, seed=5)
     assert dict(core._consts()["static"])["KxF"] == 4 != dict(static)["KxF"], "precondition"
     core.upload_layers(prob.front0, prob.rear0)
     e0, hist = core.iterate(3)
-    assert core._frozen.n_recordings > n_rec
+    assert core._frozen is not frozen_a and core._frozen.n_recordings >= 1
     front, rear = core.download_layers()
     _check_against_reference(views_b, eyes_b, d, rank=3, beta=0.3, iterations=3, front0=prob.front0,
                              rear0=prob.rear0, history=hist, front=front, rear=rear, initial_energy=e0)
@@ -222,3 +232,77 @@ def test_interleaved_shapes_in_one_process():
             first = res
     np.testing.assert_array_equal(res.masks.front, first.masks.front)
     np.testing.assert_array_equal(res.masks.rear, first.masks.rear)
+
+
+# --------------------------------------------------------------------------- persistent core
+def test_factorizer_frames_match_factorize_and_reference():
+    """``Factorizer``: the first call equals ``factorize`` bit for bit; later frames with moving
+    eyes and ``init="previous"`` continue from the device layers and each equals the reference
+    started from the previous frame's masks; no frame records the step anew."""
+    from lfsim.factorize import Factorizer
+
+    d = lfsim.Display.prototype().crop(44, 30)
+    fz = Factorizer(d, rank=2, n_views=2)
+    prev = None
+    for frame in range(4):
+        eyes = lfsim.eyes_from_head([0.005 * frame - 0.01, 0.002 * frame, 0.75 - 0.008 * frame])
+        views = planes_views(eyes, d, seed=30 + frame)
+        init = None if frame == 0 else "previous"
+        res = fz(views, eyes, beta=0.3, iterations=3, init=init, seed=7)
+        if frame == 0:
+            ref = factorize(views, eyes, d, rank=2, beta=0.3, iterations=3, seed=7)
+            np.testing.assert_array_equal(res.masks.front, ref.masks.front)
+            np.testing.assert_array_equal(res.masks.rear, ref.masks.rear)
+            assert [h["energy"] for h in res.history] == [h["energy"] for h in ref.history]
+            p = prepare(views, eyes, d, rank=2, beta=0.3, iterations=0, seed=7)
+            front0, rear0 = p.front0, p.rear0
+            n_rec = fz.core._frozen.n_recordings
+        else:
+            front0, rear0 = prev.masks.front, prev.masks.rear
+            assert fz.core._frozen.n_recordings == n_rec
+        _check_against_reference(views, eyes, d, rank=2, beta=0.3, iterations=3, front0=front0, rear0=rear0,
+                                 history=res.history, front=res.masks.front, rear=res.masks.rear,
+                                 initial_energy=res.initial_energy)
+        np.testing.assert_allclose(res.masks.eyes, eyes)
+        prev = res
+    # an explicit init still works on the same object
+    res = fz(views, eyes, beta=0.3, iterations=2, init=(front0, rear0))
+    _check_against_reference(views, eyes, d, rank=2, beta=0.3, iterations=2, front0=front0, rear0=rear0,
+                             history=res.history, front=res.masks.front, rear=res.masks.rear)
+
+
+def test_factorizer_bad_input():
+    from lfsim.factorize import Factorizer
+
+    d = lfsim.Display.prototype().crop(24, 16)
+    eyes = lfsim.eyes_from_head([0.0, 0.0, 0.75])
+    views = planes_views(eyes, d, seed=1)
+    fz = Factorizer(d, rank=2, n_views=2)
+    with pytest.raises(ValueError, match="earlier call"):
+        fz(views, eyes, beta=0.3, iterations=1, init="previous")
+    with pytest.raises(ValueError, match="init must be"):
+        fz(views, eyes, beta=0.3, iterations=1, init="last")
+    with pytest.raises(ValueError, match="built for 2 views"):
+        fz(views[:1], eyes[:1], beta=0.3, iterations=1)
+    with pytest.raises(ValueError, match="n_views"):
+        Factorizer(d, rank=2, n_views=0)
+    with pytest.raises(ValueError, match="rank"):
+        Factorizer(d, rank=0, n_views=2)
+
+
+def test_device_packing_matches_numpy_packets():
+    """Layers are packed and unpacked on the device; the packets equal the numpy layout of
+    ``_jit.to_packets`` (padding 0) and the round trip is exact."""
+    from lfsim.factorize._jit import to_packets
+
+    d = lfsim.Display.prototype().crop(20, 12)
+    eyes = lfsim.eyes_from_head([0.0, 0.0, 0.75])
+    prob = prepare(planes_views(eyes, d, seed=1), eyes, d, rank=3, beta=0.3, iterations=0, seed=5)
+    core = ExactCore(prob)
+    core.upload_layers(prob.front0, prob.rear0)
+    np.testing.assert_array_equal(core.Fb.numpy(), to_packets(prob.front0, core.PL))
+    np.testing.assert_array_equal(core.Gb.numpy(), to_packets(prob.rear0, core.PL))
+    front, rear = core.download_layers()
+    np.testing.assert_array_equal(front, prob.front0)
+    np.testing.assert_array_equal(rear, prob.rear0)
+    assert front.flags.c_contiguous and front.dtype == np.float32

@@ -4,7 +4,10 @@ Measured side by side in one process (DESIGN.md §6, issue 2):
 
 * seconds per iteration of the Dr.Jit core (``"exact"``, LLVM) and of the float64
   scipy.sparse reference at 960×540 and 1920×1080 crops, T = 4, 2 and 8 views, and the ratio;
-* iterations per second of the core at 480×270, T = 4, 2 views;
+* iterations per second of the core at 480×270, T = 4, 2 views, with 1 and 2 Dr.Jit threads
+  (interleaved), its ratio to the reference and its distance from the DESIGN.md §6 floor;
+* the per-frame cost of a tracking loop: ``factorize`` per frame vs a persistent
+  :class:`lfsim.factorize.Factorizer`;
 * the floor: floating-point operations per iteration over the machine's stated float32 FMA peak
   and over its measured float32 rate (numpy matmul), and the compulsory memory traffic per
   iteration over the measured copy bandwidth; the core's time is printed as a multiple of each;
@@ -124,7 +127,6 @@ def _time_core(prob, iterations: int):
     core = ExactCore(prob, history_psnr=True)
     core.upload_layers(prob.front0, prob.rear0)
     core.iterate(2)                                                   # compile, record the frozen step
-    core.iterate(1)                                                   # Dr.Jit re-records it once
     _, hist = core.iterate(iterations)
     s = np.array([h["seconds"] for h in hist])
     return core, float(np.median(s)), float(s.min())
@@ -140,6 +142,118 @@ def _time_reference(prob, iterations: int):
                                         rear=prob.rear0, beta=prob.beta, iterations=iterations, op=op)
     s = np.array([h["seconds"] for h in hist])
     return float(np.median(s)), float(s.min()), build
+
+
+#: DESIGN.md §6: one Dr.Jit gather pass computing R for 2 views, T = 4, bilinear, takes ~2.6 ms at
+#: 480×270 on these 2 cores; an iteration needs ~4 such passes (2 ray + 2 texel passes)
+PASS_FLOOR_S = 2.6e-3
+PASSES_PER_ITERATION = 4
+
+
+def _loadavg():
+    import os
+
+    try:
+        return list(os.getloadavg())
+    except OSError:
+        return None
+
+
+def _realtime(quick: bool, peaks: dict) -> dict:
+    """Iterations per second at 480×270, T = 4, 2 views, for 1 and 2 Dr.Jit threads.
+
+    The thread counts are interleaved (A/B/A/B) on one core so that both see the same load;
+    medians of the per-iteration times are reported, with the process CPU time per iteration,
+    the ratio to the scipy.sparse reference measured in the same run and the distance from the
+    DESIGN.md §6 practical floor (4 gather passes of ~2.6 ms) and the memory floor.
+    """
+    import drjit as dr
+
+    from ..factorize.exact import ExactCore
+
+    W, H, n, T = 480, 270, 2, 4
+    prob = _problem(W, H, n, T)
+    core = ExactCore(prob, history_psnr=True)
+    core.upload_layers(prob.front0, prob.rear0)
+    core.iterate(2)                                                   # compile and record
+    threads0 = int(dr.thread_count())
+    counts = sorted({1, 2, threads0})
+    reps, k = (3, 5) if quick else (6, 8)
+    secs = {c: [] for c in counts}
+    cpu = {c: [] for c in counts}
+    try:
+        for _ in range(reps):
+            for c in counts:
+                dr.set_thread_count(c)
+                c0 = time.process_time()
+                _, hist = core.iterate(k)
+                cpu[c].append((time.process_time() - c0) / k)
+                secs[c] += [h["seconds"] for h in hist[1:-1]]          # inner iterations: no set-up
+    finally:
+        dr.set_thread_count(threads0)
+    by = bytes_per_iteration(core)
+    del core
+    rmed, rmn, _ = _time_reference(prob, 2)
+    floor = PASS_FLOOR_S * PASSES_PER_ITERATION
+    mem_floor = by / peaks["copy_bytes_per_s"]
+    out = {"width": W, "height": H, "views": n, "rank": T, "reference_s_per_it": rmed,
+           "practical_floor_s_per_it": floor, "mem_floor_s_per_it": mem_floor, "by_threads": {},
+           "load_average": _loadavg()}
+    print(f"{W}x{H}, T={T}, {n} views (thread counts interleaved, {reps}x{k} iterations each; "
+          f"reference {rmed:.3f} s/it; floor: {PASSES_PER_ITERATION} passes x {PASS_FLOOR_S * 1e3:.1f} ms "
+          f"= {floor * 1e3:.1f} ms/it, memory {mem_floor * 1e3:.1f} ms/it):", flush=True)
+    for c in counts:
+        med, mn = float(np.median(secs[c])), float(np.min(secs[c]))
+        row = {"s_per_it": med, "s_per_it_min": mn, "iterations_per_s": 1.0 / med,
+               "iterations_per_s_best": 1.0 / mn, "cpu_s_per_it": float(np.median(cpu[c])),
+               "ratio_vs_reference": rmed / med, "x_practical_floor": med / floor, "x_mem_floor": med / mem_floor}
+        out["by_threads"][str(c)] = row
+        print(f"  {c} Dr.Jit thread{'s' if c > 1 else ' '}: {1.0 / med:6.1f} it/s median (best {1.0 / mn:5.1f}; "
+              f"target >= 30), {med * 1e3:6.1f} ms/it, CPU {row['cpu_s_per_it'] * 1e3:6.1f} ms/it, "
+              f"{rmed / med:5.1f}x the reference, {med / floor:4.1f}x the practical floor, "
+              f"{med / mem_floor:4.1f}x the memory floor", flush=True)
+    best = min(out["by_threads"].values(), key=lambda r: r["s_per_it"])
+    out.update({"iterations_per_s": best["iterations_per_s"], "threads": threads0})
+    return out
+
+
+def _live_loop(quick: bool) -> dict:
+    """Per-frame cost of a tracking loop: ``factorize`` per frame vs a persistent ``Factorizer``.
+
+    480×270, T = 4, 2 views, 5 iterations per frame, eyes moving 2 mm per frame, warm start from
+    the previous frame; interleaved; the overhead is the frame time minus its iterations.
+    """
+    from ..factorize import Factorizer, factorize
+    from ..geometry import eyes_from_head
+
+    W, H, n, T, K = 480, 270, 2, 4, 5
+    prob = _problem(W, H, n, T)
+    d, views = prob.display, prob.views
+    frames = 4 if quick else 8
+    fz = Factorizer(d, rank=T, n_views=n)
+    prev = None
+    res = {"factorize": [], "Factorizer": []}
+    for f in range(frames + 1):
+        eyes = eyes_from_head([0.002 * f, 0.0, 0.75])
+        t = time.perf_counter()
+        r = factorize(views, eyes, d, rank=T, beta=0.125, iterations=K, init=prev)
+        wall = time.perf_counter() - t
+        prev = r.masks
+        if f:
+            res["factorize"].append((wall, wall - sum(h["seconds"] for h in r.history)))
+        t = time.perf_counter()
+        r = fz(views, eyes, beta=0.125, iterations=K, init="previous" if f else None)
+        wall = time.perf_counter() - t
+        if f:
+            res["Factorizer"].append((wall, wall - sum(h["seconds"] for h in r.history)))
+    out = {"width": W, "height": H, "views": n, "rank": T, "iterations_per_frame": K, "frames": frames}
+    for name, v in res.items():
+        a = np.array(v)
+        out[name] = {"frame_s": float(np.median(a[:, 0])), "overhead_s": float(np.median(a[:, 1]))}
+        print(f"live loop {W}x{H}, T={T}, {n} views, {K} it/frame, {name:>10}: "
+              f"{out[name]['frame_s'] * 1e3:6.1f} ms/frame median, of which "
+              f"{out[name]['overhead_s'] * 1e3:5.1f} ms outside the iterations", flush=True)
+    return out
 
 
 def _shader_vs_exact(quick: bool) -> dict:
@@ -199,26 +313,11 @@ def run(quick: bool = False) -> dict:
         rows.append(row)
         print(f"{W:>5}x{H:<4} {n:>5} {med:>10.4f} {rmed:>9.3f} {rmed / med:>6.1f} {rmn / mn:>6.1f} {fl / 1e9:>8.2f} "
               f"{row['x_nominal_flop_floor']:>12.1f} {med / floor_f:>14.1f} {med / floor_m:>11.1f}", flush=True)
-    # iterations per second at 480×270, T = 4, 2 views
-    prob = _problem(480, 270, 2)
-    core, med, mn = _time_core(prob, 10 if quick else 40)
-    threads = int(dr.thread_count())
-    ips = {"width": 480, "height": 270, "views": 2, "rank": 4, "s_per_it": med, "s_per_it_min": mn,
-           "iterations_per_s": 1.0 / med, "iterations_per_s_best": 1.0 / mn, "threads": threads}
-    print(f"480x270, T=4, 2 views: {1.0 / med:.1f} iterations/s (best {1.0 / mn:.1f}; target >= 30), "
-          f"{threads} Dr.Jit threads", flush=True)
-    if threads > 1:
-        # on a shared machine the thread pool's barriers can cost more than the second core gives
-        dr.set_thread_count(1)
-        try:
-            _, med1, mn1 = _time_core(prob, 10 if quick else 40)
-        finally:
-            dr.set_thread_count(threads)
-        ips.update({"s_per_it_1thread": med1, "iterations_per_s_1thread": 1.0 / med1})
-        print(f"480x270, T=4, 2 views, 1 Dr.Jit thread: {1.0 / med1:.1f} iterations/s (best {1.0 / mn1:.1f})",
-              flush=True)
+    ips = _realtime(quick, peaks)
+    live = _live_loop(quick)
     shader = _shader_vs_exact(quick)
-    return {"cases": rows, "realtime": ips, "machine_peaks": peaks, "paper_shader_vs_exact": shader,
+    return {"cases": rows, "realtime": ips, "live_loop": live, "machine_peaks": peaks,
+            "paper_shader_vs_exact": shader, "load_average": _loadavg(),
             "drjit_threads": int(dr.thread_count()),
             "notes": "core = lfsim.factorize 'exact' on Dr.Jit LLVM (float32); reference = scipy.sparse "
                      "float64 (lfsim.factorize.reference); ratio = reference / core s/it (medians)."}

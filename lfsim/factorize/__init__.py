@@ -8,7 +8,9 @@ registered method (:data:`METHODS`):
 * ``"paper-shader"`` (:mod:`.paper_shader`): the appendix GLSL shader of the paper (its forward
   map, gather update and gain convention), in Dr.Jit.
 
-A float64 numpy/scipy.sparse implementation of the exact operator and updates lives in
+:class:`Factorizer` keeps one ``"exact"`` core across calls of the same shapes (a live loop
+swaps eyes and targets and continues from the device-resident layers). A float64
+numpy/scipy.sparse implementation of the exact operator and updates lives in
 :mod:`.reference`; :func:`compare_methods` measures how methods differ on one problem. Conventions: ``docs/geometry.md``, update rules and performance:
 ``docs/factorization.md``.
 
@@ -30,8 +32,10 @@ from ._common import INIT_RANGE, FactorizeResult, prepare
 from . import exact as _exact
 from . import paper_shader as _paper_shader
 from .compare import compare_methods
+from .exact import Factorizer
 
-__all__ = ["factorize", "FactorizeResult", "METHODS", "reconstruct", "compare_methods", "INIT_RANGE"]
+__all__ = ["factorize", "Factorizer", "FactorizeResult", "METHODS", "reconstruct", "compare_methods",
+           "INIT_RANGE"]
 
 #: name -> implementation ``run(problem, *, backend, callback, history_psnr) -> FactorizeResult``
 METHODS = {

@@ -102,8 +102,12 @@ def _check_layer(a, name, rank, H, W):
 
 
 def prepare(views, eyes, display, *, rank, beta, iterations, init=None, seed=0, weights=None,
-            ray_gain=None, eps=1e-9, clamp=True) -> Problem:
-    """Validate and normalise the arguments of :func:`lfsim.factorize` (ValueError on bad input)."""
+            ray_gain=None, eps=1e-9, clamp=True, draw_init=True) -> Problem:
+    """Validate and normalise the arguments of :func:`lfsim.factorize` (ValueError on bad input).
+
+    ``draw_init=False`` with ``init=None`` skips the random initialisation (``front0`` and
+    ``rear0`` are None): for a caller that continues from layers it already holds.
+    """
     from ..weights import Weights, tracked_weights
 
     if not isinstance(display, Display):
@@ -164,7 +168,7 @@ def prepare(views, eyes, display, *, rank, beta, iterations, init=None, seed=0, 
     if not (np.isfinite(eps) and eps >= 0):
         raise ValueError(f"eps must be finite and >= 0, got {eps!r}")
     if init is None:
-        front0, rear0 = random_init(rank, (H, W), seed)
+        front0, rear0 = random_init(rank, (H, W), seed) if draw_init else (None, None)
     else:
         if isinstance(init, Masks):
             f0, r0 = init.front, init.rear

@@ -14,8 +14,10 @@ Each half-step is two kernels:
   *gather* over the 2–3 (front) or 1–2 (rear) view pixels per axis and view whose bilinear taps
   include the texel (tables from :mod:`._tables`), then the multiplicative update.
 
-No atomics, no scatter-add. The eye geometry enters only through device arrays (tables), so new
-eye positions with the same shapes reuse the compiled kernels.
+The adjoint needs no atomics and no scatter-add (only the energy sum fused into the ray pass
+does one atomic per SIMD vector). The eye geometry enters only through device arrays (tables),
+so new eye positions with the same shapes reuse the compiled kernels and the recorded frozen
+step; :class:`Factorizer` keeps one core across the calls of a live loop.
 """
 
 from __future__ import annotations
@@ -24,20 +26,23 @@ import contextlib
 import gc
 import math
 import time
-import weakref
 
 import numpy as np
 
 from ..masks import Masks
-from ._common import FactorizeResult, Problem
+from ._common import FactorizeResult, Problem, prepare
 from ._jit import backend as _backend
-from ._jit import from_packets, next_pow2, to_packets
+from ._jit import next_pow2
 from ._tables import build_tables
 
-__all__ = ["ExactCore", "run"]
+__all__ = ["ExactCore", "Factorizer", "run"]
 
 #: Views up to this count are unrolled in the texel pass; more use a recorded (symbolic) loop.
 UNROLL_VIEWS = 8
+#: The same for the rear layer's texel pass: with more views its loop is faster than the
+#: unrolled kernel (960×540, 8 views: 225–290 vs 370–400 ms per pass; 2 views: no difference).
+#: The loop visits the views in the same order, so the result is bit-identical (tested).
+UNROLL_VIEWS_REAR = 4
 
 
 class ExactCore:
@@ -58,8 +63,8 @@ class ExactCore:
 
     branch_extra = True
     fused_energy = True
+    energy_reduce = "rows"
     use_freeze = True
-    _frozen = None
 
     def __init__(self, prob: Problem, backend: str | None = None, *, history_psnr: bool = True):
         dr, m = _backend(backend)
@@ -82,12 +87,38 @@ class ExactCore:
         self.set_geometry(prob.eyes, prob.mask)
         self.set_targets(prob.views, prob.beta, prob.gain)
 
+    @property
+    def _frozen(self):
+        """The frozen step shared by every core of this backend and static parameters.
+
+        Keyed (:func:`_frozen_step`) by the ``static`` tuple of :meth:`_consts`, which holds
+        every Python-level parameter the kernels are traced with (shapes, tap counts, flags,
+        class); within one, Dr.Jit keys recordings by the device arrays' types and sizes. So
+        cores of the same shapes and settings share one recording and never re-trace.
+        """
+        return _frozen_step(self.dr, (self.backend, self._static()))
+
     # ------------------------------------------------------------------ uploads
+    def _own(self, x):
+        """A Dr.Jit-owned, evaluated copy of ``x``.
+
+        ``drjit.llvm.Float(ndarray)`` maps the numpy buffer without copying, at numpy's
+        alignment (16 bytes, or less for a view): packet gathers then straddle cache lines, the
+        buffer's release is a host callback (which a ``dr.freeze`` recording cannot hold), and
+        ``dr.freeze`` keys its recordings on the alignment, so new tables of the same shapes
+        would be recorded anew. A scatter into a fresh buffer gives Dr.Jit-allocated (aligned)
+        memory; a gather with ``arange`` would be folded away.
+        """
+        dr = self.dr
+        out = dr.empty(type(x), dr.width(x))
+        dr.scatter(out, x, dr.arange(self.m.UInt32, dr.width(x)))
+        return out
+
     def _u32(self, a):
-        return self.m.UInt32(np.ascontiguousarray(a, dtype=np.uint32).ravel())
+        return self._own(self.m.UInt32(np.ascontiguousarray(a, dtype=np.uint32).ravel()))
 
     def _f32(self, a):
-        return self.m.Float(np.ascontiguousarray(a, dtype=np.float32).ravel())
+        return self._own(self.m.Float(np.ascontiguousarray(a, dtype=np.float32).ravel()))
 
     def set_geometry(self, eyes, mask) -> None:
         """(Re)build the sampling tables for new eyes (same count N) and constrained mask.
@@ -99,7 +130,8 @@ class ExactCore:
             Constrained rays (geometric mask of ``eyes``, optionally & a user W).
 
         The targets' weighting depends on the mask: call :meth:`set_targets` afterwards.
-        Kernels are reused from Dr.Jit's cache; the frozen step is re-recorded.
+        Kernels are reused from Dr.Jit's cache and the frozen step is replayed (same tap counts)
+        or recorded for the new tap counts.
         """
         t = build_tables(eyes, self.prob.display)
         self.tables = t
@@ -121,16 +153,21 @@ class ExactCore:
         self.tab = tab
         self.mask = np.asarray(mask, dtype=bool)
         self.w = self._f32(self.mask)
+        self.dr.eval(tab, self.w)                 # the uploads' copies: one batch, before any use
 
     def set_targets(self, views, beta, gain) -> None:
         """Upload βL, the weights folded into ``W g βL / T`` and the optional ray gain.
 
-        ``views`` (N, H, W, 3) float32 linear, ``beta`` (N, H, W) float32 (a scalar β is taken
-        from ``prob.beta_scalar`` when ``beta is prob.beta``), ``gain`` (N, H, W, 3) or None.
+        ``views`` (N, H, W, 3) float32 linear; ``beta`` a float or (N, H, W) float32 (the same
+        array as ``prob.beta`` counts as ``prob.beta_scalar`` where that is set); ``gain``
+        (N, H, W, 3) or None. Call after :meth:`set_geometry` (the weights come from its mask).
         """
         m, T = self.m, self.T
+        if beta is self.prob.beta and self.prob.beta_scalar is not None:
+            beta = self.prob.beta_scalar
+        scalar = float(beta) if np.ndim(beta) == 0 else None
         L = np.asarray(views, dtype=np.float32).reshape(self.N * self.HW, 3)
-        b = np.asarray(beta, dtype=np.float32).reshape(-1, 1)
+        b = np.broadcast_to(np.asarray(beta, dtype=np.float32), (self.N, self.H, self.W)).reshape(-1, 1)
         BL = (b * L).astype(np.float32)
         wmask = self.mask.reshape(-1, 1).astype(np.float32)
         g = None if gain is None else np.asarray(gain, dtype=np.float32).reshape(-1, 3)
@@ -138,21 +175,45 @@ class ExactCore:
         yn = wmask * BL / T if g is None else wmask * g * BL / T
         self.yn = self._f32(np.concatenate([yn, np.zeros((yn.shape[0], 1), np.float32)], axis=1))  # packets of 4
         self.gain = None if g is None else [self._f32(g[:, c]) for c in range(3)]
-        scalar = self.prob.beta_scalar if beta is self.prob.beta else None
         if scalar is not None:
             self.invb2 = self.dr.opaque(m.Float, 1.0 / (scalar * scalar))
         else:
             self.invb2 = self._f32(1.0 / (b[:, 0].astype(np.float64) ** 2))
+        self.dr.eval(self.BL, self.yn, self.gain, self.invb2)
         self.n_constrained = int(self.mask.sum())
 
+    def _planar_index(self):
+        """For every value of a ``(T, H, W, 3)`` layer (C order), its index in the packed layer."""
+        dr, m = self.dr, self.m
+        T, HW, P = self.T, self.HW, self.PL
+        idx = dr.arange(m.UInt32, T * HW * 3)
+        t = idx // (HW * 3)
+        rem = idx - t * (HW * 3)
+        q = rem // 3
+        return q * P + t * 3 + (rem - q * 3)
+
     def upload_layers(self, front, rear) -> None:
-        self.Fb = self._f32(to_packets(front, self.PL))
-        self.Gb = self._f32(to_packets(rear, self.PL))
-        self.dr.eval(self.Fb, self.Gb)
+        """Pack ``(T, H, W, 3)`` front and rear layers into device packets (on the device)."""
+        dr, m = self.dr, self.m
+        src = self._planar_index()
+        out = []
+        for X in (front, rear):
+            flat = m.Float(np.ascontiguousarray(X, dtype=np.float32).ravel())
+            buf = dr.zeros(m.Float, self.HW * self.PL)          # padding stays 0
+            dr.scatter(buf, flat, src)
+            out.append(buf)
+        self.Fb, self.Gb = out
+        dr.eval(self.Fb, self.Gb)
 
     def download_layers(self):
-        T, H, W, P = self.T, self.H, self.W, self.PL
-        return (from_packets(self.Fb.numpy(), T, H, W, P), from_packets(self.Gb.numpy(), T, H, W, P))
+        """The layers as two ``(T, H, W, 3)`` float32 numpy arrays (unpacked on the device)."""
+        dr, m = self.dr, self.m
+        src = self._planar_index()
+        F = dr.gather(m.Float, self.Fb, src)
+        G = dr.gather(m.Float, self.Gb, src)
+        dr.eval(F, G)
+        shape = (self.T, self.H, self.W, 3)
+        return np.array(F.numpy(), copy=True).reshape(shape), np.array(G.numpy(), copy=True).reshape(shape)
 
     # ------------------------------------------------------------------ kernels
     def _ray_coords(self):
@@ -310,7 +371,7 @@ class ExactCore:
         texel = l * W + k
         num = [dr.zeros(m.Float, n) for _ in range(C)]
         den = [dr.zeros(m.Float, n) for _ in range(C)]
-        if self.N <= UNROLL_VIEWS:
+        if self.N <= (UNROLL_VIEWS_REAR if layer == "G" else UNROLL_VIEWS):
             for i in range(self.N):
                 num, den = self._texel_body(layer, i, l, k, ray, num, den)
         else:
@@ -381,6 +442,7 @@ class ExactCore:
         saved = self.yn
         Yw = self.mask.reshape(-1, 1) * np.asarray(Y, np.float32).reshape(-1, 3) / self.T
         self.yn = self._f32(np.concatenate([Yw, np.zeros((Yw.shape[0], 1), np.float32)], axis=1))
+        dr.eval(self.yn)
         try:
             ray = self.sample_pass("G" if layer == "F" else "F")
             q = dr.arange(m.UInt32, self.HW)
@@ -397,21 +459,16 @@ class ExactCore:
     def _energy(self, packets, e, ep):
         """Evaluate ``packets`` and reduce the energy (and PSNR) terms, in the same kernel.
 
-        With ``fused_energy`` the per-ray terms are summed in float64 by a local (per-vector)
-        reduction and one atomic per vector into a 2-element buffer inside the ray pass;
-        otherwise they are stored and summed by ``dr.sum``.
+        With ``fused_energy`` the per-ray terms are summed in float64 inside the ray pass
+        (:meth:`_energy_acc`); otherwise they are stored and summed by ``dr.sum``.
         """
-        dr, m = self.dr, self.m
+        dr = self.dr
         if not self.fused_energy:
             dr.eval(packets)
             return self._reduce(e, ep)
-        acc = dr.zeros(m.Float64, 2)                   # float64 partial sums: no drift with size
-        dr.scatter_reduce(dr.ReduceOp.Add, acc, m.Float64(e), m.UInt32(0), mode=dr.ReduceMode.Local)
-        if ep is not None:
-            dr.scatter_reduce(dr.ReduceOp.Add, acc, m.Float64(ep), m.UInt32(1), mode=dr.ReduceMode.Local)
+        acc = self._energy_acc(e, ep)
         dr.eval(packets, acc)
-        a = acc.numpy().astype(np.float64)
-        return 0.5 * float(a[0]), (float(a[1]) if ep is not None else None)
+        return self._acc_values(acc.numpy())
 
     def _reduce(self, e, ep):
         dr = self.dr
@@ -428,22 +485,51 @@ class ExactCore:
         return float("inf") if mse <= 0 else float(10.0 * math.log10(1.0 / mse))
 
     def _energy_acc(self, e, ep):
-        """Float64 sums of the per-ray energy / PSNR terms into a 2-element device buffer."""
+        """Float64 partial sums of the per-ray energy / PSNR terms (a device buffer).
+
+        ``energy_reduce`` (class attribute) picks the reduction fused into the ray pass:
+        ``"rows"`` (default) adds each ray's terms into the slot of its view row (``2·N·H``
+        float64 slots, summed on the host by :meth:`_acc_values`): a SIMD vector of lanes of one
+        row does one atomic, and the two threads work on different rows, so their atomics do not
+        contend for one cache line; ``"local"``: all rays into 2 slots (per-vector reduction +
+        one atomic per vector on the same line from every thread).
+        """
         dr, m = self.dr, self.m
-        acc = dr.zeros(m.Float64, 2)
-        dr.scatter_reduce(dr.ReduceOp.Add, acc, m.Float64(e), m.UInt32(0), mode=dr.ReduceMode.Local)
+        if self.energy_reduce == "local":
+            acc = dr.zeros(m.Float64, 2)
+            slot = m.UInt32(0)
+        else:
+            n = self.N * self.HW
+            acc = dr.zeros(m.Float64, 2 * self.N * self.H)
+            slot = (dr.arange(m.UInt32, n) // self.W) * 2
+        dr.scatter_reduce(dr.ReduceOp.Add, acc, m.Float64(e), slot, mode=dr.ReduceMode.Local)
         if ep is not None:
-            dr.scatter_reduce(dr.ReduceOp.Add, acc, m.Float64(ep), m.UInt32(1), mode=dr.ReduceMode.Local)
+            dr.scatter_reduce(dr.ReduceOp.Add, acc, m.Float64(ep), slot + 1, mode=dr.ReduceMode.Local)
         return acc
+
+    def _acc_values(self, a):
+        """``(E, Σ W‖R/β − L‖²)`` from the host copy of an :meth:`_energy_acc` buffer."""
+        a = np.asarray(a, dtype=np.float64).reshape(-1, 2)
+        E = 0.5 * float(np.sum(a[:, 0]))
+        return E, (float(np.sum(a[:, 1])) if self.psnr else None)
+
+    def _static(self) -> tuple:
+        """Every Python-level parameter the kernels are traced with (key of the frozen step)."""
+        static = tuple(sorted((k, v) for k, v in self.tab.items() if k.startswith("K")))
+        static += (("cls", f"{type(self).__module__}.{type(self).__qualname__}"),
+                   ("shape", (self.N, self.H, self.W, self.T, self.PL, self.PR)),
+                   ("unroll", (UNROLL_VIEWS, UNROLL_VIEWS_REAR)),
+                   ("fused_energy", bool(self.fused_energy)), ("gain", self.gain is not None),
+                   ("invb2_scalar", self.dr.width(self.invb2) == 1), ("branch_extra", bool(self.branch_extra)),
+                   ("psnr", bool(self.psnr)), ("energy_reduce", self.energy_reduce),
+                   ("eps", self.eps), ("clamp", self.clamp))
+        return static
 
     def _consts(self) -> dict:
         """Every device array the kernels read besides the layers (inputs of the frozen step)."""
-        # the Python-level kernel parameters go in too, so a change re-traces the frozen step
-        static = tuple(sorted((k, v) for k, v in self.tab.items() if k.startswith("K")))
-        static += (("branch_extra", bool(self.branch_extra)), ("psnr", bool(self.psnr)),
-                   ("eps", self.eps), ("clamp", self.clamp))
         return {"tab": {k: v for k, v in self.tab.items() if not k.startswith("K")}, "yn": self.yn,
-                "BL": self.BL, "w": self.w, "gain": self.gain, "invb2": self.invb2, "static": static}
+                "BL": self.BL, "w": self.w, "gain": self.gain, "invb2": self.invb2,
+                "static": self._static()}
 
     def _bind(self, consts: dict) -> None:
         self.tab.update(consts["tab"])
@@ -479,11 +565,11 @@ class ExactCore:
         """Run ``iterations`` iterations from the uploaded layers; returns (e0, history).
 
         With ``use_freeze`` (class attribute) the iteration is a ``dr.freeze`` function: traced
-        and recorded, then replayed without Python tracing. The geometry and targets are inputs
-        of the recording and the Python-level kernel parameters (tap counts, flags) part of its
-        key, so new eyes or targets give correct results; with Dr.Jit 1.5 a new core or new
-        tables (:meth:`set_geometry`) are recorded anew (twice: the first dry run of a fresh
-        recording fails and re-records), after which every call replays.
+        and recorded once per configuration (:attr:`_frozen`), then replayed without Python
+        tracing. The geometry and targets are inputs of the recording and the Python-level
+        kernel parameters (tap counts, flags, shapes) select the frozen function, so new eyes,
+        new targets or a new core of the same shapes replay the same recording with correct
+        results.
 
         The step that computes iteration ``k`` also returns the energy of the state before it,
         so the energy of iteration ``k`` is known one step later (the last one from an extra
@@ -492,14 +578,7 @@ class ExactCore:
         pass), so the entries sum to the wall time of the call.
         """
         dr = self.dr
-        if self.use_freeze:
-            if self._frozen is None:
-                # the frozen function reaches the core through a weak reference: no reference
-                # cycle, so it is freed with the core by reference counting, never by the GC
-                self._frozen = dr.freeze(_weak_step(weakref.ref(self)))
-            step = self._frozen
-        else:
-            step = self._step
+        step = self._frozen if self.use_freeze else self._step
         t0 = time.perf_counter()
         Fs = self.sample_pass("F")
         hist = []
@@ -507,10 +586,9 @@ class ExactCore:
         step_seconds = 0.0                       # wall time of the step computing iteration `it`
         for it in range(iterations + 1):
             if it < iterations:
-                with _gc_paused():
+                with _gc_paused(), _active(self):
                     Fb, Gb, Fs_new, acc = step(self._consts(), self.Fb, self.Gb, Fs)
-                a = acc.numpy()                               # energy of the state before step
-                E, sq = 0.5 * float(a[0]), (float(a[1]) if self.psnr else None)
+                E, sq = self._acc_values(acc.numpy())         # energy of the state before step
             else:
                 Gs, e, ep = self.ray_pass("G", Fs)          # energy of the final state
                 E, sq = self._energy(Gs, e, ep)
@@ -532,11 +610,43 @@ class ExactCore:
         return e0, hist
 
 
-def _weak_step(core_ref):
-    """A plain function calling ``core._step`` through a weak reference (for ``dr.freeze``)."""
-    def step(consts, Fb, Gb, Fs):
-        return core_ref()._step(consts, Fb, Gb, Fs)
-    return step
+#: cores inside :meth:`ExactCore.iterate` (innermost last): the shared frozen steps call the
+#: innermost one's ``_step`` while Dr.Jit records; a replay runs no Python at all
+_ACTIVE: list = []
+#: (backend, static parameters) -> the ``dr.freeze`` function shared by all cores with them
+_FROZEN: dict = {}
+
+
+def _shared_step(consts, Fb, Gb, Fs, _cores=_ACTIVE):
+    """The frozen iteration: ``_step`` of the core that is iterating (see :data:`_ACTIVE`).
+
+    ``dr.freeze`` adds the *global names* a function reads (and its closure) to the inputs it
+    keys recordings on; reaching the core through a module global would put the core object
+    itself into the key (a recording per core). The default argument is invisible to it.
+    """
+    return _cores[-1]._step(consts, Fb, Gb, Fs)
+
+
+def _frozen_step(dr, key):
+    """The ``dr.freeze`` of :func:`_shared_step` for ``key`` = (backend, static parameters).
+
+    One frozen function per key: Dr.Jit keys its recordings on the device arrays' types and
+    sizes but not on plain Python values among the inputs, so every Python-level parameter
+    the kernels are traced with selects its own frozen function here.
+    """
+    f = _FROZEN.get(key)
+    if f is None:
+        f = _FROZEN[key] = dr.freeze(_shared_step)
+    return f
+
+
+@contextlib.contextmanager
+def _active(core):
+    _ACTIVE.append(core)
+    try:
+        yield
+    finally:
+        _ACTIVE.pop()
 
 
 @contextlib.contextmanager
@@ -565,6 +675,85 @@ def run(prob: Problem, *, backend=None, callback=None, history_psnr=True) -> Fac
     return FactorizeResult(masks=_masks(prob, front, rear, "exact"), history=hist, initial_energy=e0,
                            method="exact", backend=core.backend,
                            unclamped=None if prob.clamp else (front, rear))
+
+
+class Factorizer:
+    """A persistent ``"exact"`` core for repeated factorizations of one shape (a live loop).
+
+    :func:`lfsim.factorize` builds a core per call; a ``Factorizer`` keeps one: each call
+    validates its inputs, swaps in the new eyes' tables and the new targets
+    (:meth:`ExactCore.set_geometry`, :meth:`ExactCore.set_targets`) and replays the frozen
+    step recorded for these shapes, and ``init="previous"`` continues from the layers the last
+    call left on the device (no upload, no random draw). Results equal those of
+    :func:`lfsim.factorize` with the same arguments (tested against the reference).
+
+    Parameters
+    ----------
+    display : Display
+    rank : int
+        Sub-frames T.
+    n_views : int
+        Views N of every call.
+    backend : {"llvm", "cuda"}, optional
+    clamp : bool
+    eps : float
+    history_psnr : bool
+        As for :func:`lfsim.factorize`.
+
+    Examples
+    --------
+    >>> fz = Factorizer(display, rank=4, n_views=2)                       # doctest: +SKIP
+    >>> res = fz(views, eyes, beta=0.125, iterations=20)                 # seeded random init
+    >>> res = fz(views2, eyes2, beta=0.125, iterations=5, init="previous")  # next tracking frame
+    """
+
+    def __init__(self, display, *, rank: int, n_views: int, backend: str | None = None, clamp: bool = True,
+                 eps: float = 1e-9, history_psnr: bool = True):
+        if isinstance(n_views, bool) or int(n_views) != n_views or n_views < 1:
+            raise ValueError(f"n_views must be an integer >= 1, got {n_views!r}")
+        if isinstance(rank, bool) or int(rank) != rank or rank < 1:
+            raise ValueError(f"rank must be an integer >= 1, got {rank!r}")
+        _backend(backend)                                   # unknown / unavailable backend: fail now
+        self.display, self.rank, self.n_views = display, int(rank), int(n_views)
+        self.backend, self.clamp, self.eps, self.history_psnr = backend, bool(clamp), float(eps), history_psnr
+        self.core: ExactCore | None = None
+        self._has_layers = False
+
+    def __call__(self, views, eyes, *, beta, iterations: int, init=None, seed: int = 0, weights=None,
+                 ray_gain=None, callback=None) -> FactorizeResult:
+        """Factorize ``views`` for ``eyes``; arguments as for :func:`lfsim.factorize`.
+
+        ``init="previous"`` starts from the layers of the last call (ValueError before one).
+        """
+        previous = isinstance(init, str) and init == "previous"
+        if isinstance(init, str) and not previous:
+            raise ValueError(f"init must be None, 'previous', a Masks or a (front, rear) pair, got {init!r}")
+        if previous and not self._has_layers:
+            raise ValueError("init='previous' needs an earlier call of this Factorizer")
+        prob = prepare(views, eyes, self.display, rank=self.rank, beta=beta, iterations=iterations,
+                       init=None if previous else init, seed=seed, weights=weights, ray_gain=ray_gain,
+                       eps=self.eps, clamp=self.clamp, draw_init=not previous)
+        if prob.N != self.n_views:
+            raise ValueError(f"this Factorizer was built for {self.n_views} views, got {prob.N}")
+        core = self.core
+        if core is None:
+            core = self.core = ExactCore(prob, self.backend, history_psnr=self.history_psnr)
+        else:
+            core.prob = prob
+            core.set_geometry(prob.eyes, prob.mask)
+            core.set_targets(prob.views, prob.beta, prob.gain)
+        if previous:
+            # the result's metadata records where the layers came from
+            prob.front0 = prob.rear0 = None
+        else:
+            core.upload_layers(prob.front0, prob.rear0)
+        self._has_layers = False                       # until this call's layers are complete
+        e0, hist = core.iterate(prob.iterations, callback)
+        self._has_layers = True
+        front, rear = core.download_layers()
+        return FactorizeResult(masks=_masks(prob, front, rear, "exact"), history=hist, initial_energy=e0,
+                               method="exact", backend=core.backend,
+                               unclamped=None if prob.clamp else (front, rear))
 
 
 def _masks(prob: Problem, front, rear, method: str) -> Masks:
