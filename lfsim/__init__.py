@@ -37,12 +37,12 @@ _API = {
     "tracked_weights": "weights",
     "conventional_weights": "weights",
     # factorization core
-    "factorize": "factorize",
-    "FactorizeResult": "factorize",
-    "Factorizer": "factorize",
-    "METHODS": "factorize",
-    "reconstruct": "factorize",
-    "compare_methods": "factorize",
+    "factorize": "factorization",
+    "FactorizeResult": "factorization",
+    "Factorizer": "factorization",
+    "METHODS": "factorization",
+    "reconstruct": "factorization",
+    "compare_methods": "factorization",
     # metrics
     "psnr": "metrics",
     "mse": "metrics",

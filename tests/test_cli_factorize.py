@@ -9,8 +9,8 @@ import pytest
 
 import lfsim
 from lfsim.cli import main
-from lfsim.factorize import factorize
-from lfsim.factorize.reference import reconstruct_reference
+from lfsim.factorization import factorize
+from lfsim.factorization.reference import reconstruct_reference
 from lfsim.masks import Masks
 from lfsim.synthetic import planes_views
 

@@ -238,7 +238,7 @@ def test_subframe_order_and_panels_follow_mask_file(tmp_path, disp, headless):
 
 @needs_gl
 def test_readback_through_calibration_gives_the_same_perceived_views(disp, headless):
-    from lfsim.factorize import reconstruct
+    from lfsim.factorization import reconstruct
     m = _masks(disp, T=2, seed=4)
     cal = DriveCalibration.gamma(2.2, 8)
     ds = drive_set(m, cal)

@@ -14,8 +14,8 @@ import pytest
 import lfsim
 from lfsim.driver import LiveLoop, Player, PlanesSource, Recorder, ViewsLookup, VirtualClock, replay
 from lfsim.driver.recording import load_recording
-from lfsim.factorize._common import random_init
-from lfsim.factorize.reference import reconstruct_reference, reference_factorize
+from lfsim.factorization._common import random_init
+from lfsim.factorization.reference import reconstruct_reference, reference_factorize
 from lfsim.geometry import Display, eyes_from_head
 from lfsim.masks import Masks
 from lfsim.tracking import (HeadPath, OpentrackUDP, SimulatedTracker, TrackerCalibration, TrackerWarning,

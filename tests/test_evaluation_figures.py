@@ -19,7 +19,7 @@ from lfsim.evaluation.config import experiment_from_dict
 from lfsim.metrics import psnr_per_view
 from lfsim.synthetic import planes_views
 from lfsim.evaluation.figures import RunContext, run_experiment
-from lfsim.factorize import factorize, reconstruct   # (lfsim.factorize is also the subpackage's name)
+from lfsim.factorization import factorize, reconstruct
 
 TINY = {"scene": {"source": "synthetic", "depths_cm": [-3.0, 0.0, 2.0], "seed": 1},
         "display": {"crop": [48, 32]}, "viewer": {"head_cm": [0.0, 0.0, 75.0]},

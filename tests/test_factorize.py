@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 import lfsim
-from lfsim.factorize import METHODS, FactorizeResult, factorize, reconstruct
-from lfsim.factorize._common import INIT_RANGE, prepare, random_init
-from lfsim.factorize.exact import ExactCore
-from lfsim.factorize.reference import ReferenceOperator, reference_factorize
+from lfsim.factorization import METHODS, FactorizeResult, factorize, reconstruct
+from lfsim.factorization._common import INIT_RANGE, prepare, random_init
+from lfsim.factorization.exact import ExactCore
+from lfsim.factorization.reference import ReferenceOperator, reference_factorize
 from lfsim.synthetic import TexturedPlane, raycast_planes, planes_views
 
 
@@ -70,7 +70,7 @@ def test_core_operator_matches_reference(small_display, rng):
 
 def test_adjoint_gather_tap_counts(small_display):
     """Front texels receive from 2-3 view pixels per axis, rear from 1-2 (a_F < 1 < a_G)."""
-    from lfsim.factorize._tables import build_tables
+    from lfsim.factorization._tables import build_tables
 
     t = build_tables(lfsim.eyes_from_head([0, 0, 0.75]), small_display)
     assert t.inv["xF"][0].shape[2] == 3 and t.inv["yF"][0].shape[2] == 3
@@ -114,7 +114,7 @@ def test_close_eye_and_odd_rank_agree_with_reference(rank):
 
 def test_many_views_recorded_loop_agrees_with_reference():
     """More views than are unrolled (UNROLL_VIEWS): the symbolic view loop gives the same result."""
-    from lfsim.factorize.exact import UNROLL_VIEWS
+    from lfsim.factorization.exact import UNROLL_VIEWS
 
     d = lfsim.Display.prototype().crop(40, 24)
     eyes = lfsim.conventional_eyes(20.0, UNROLL_VIEWS + 2, 0.75)
@@ -205,7 +205,7 @@ def test_core_variants_identical(small_display, two_eyes, views2, monkeypatch, f
 def test_rear_view_loop_bit_identical_to_unrolled(monkeypatch):
     """The rear texel pass's recorded view loop (N > UNROLL_VIEWS_REAR) and the unrolled one give
     the same masks bit for bit (same views, same order, same operations)."""
-    import lfsim.factorize.exact as ex
+    import lfsim.factorization.exact as ex
 
     d = lfsim.Display.prototype().crop(36, 24)
     eyes = lfsim.conventional_eyes(15.0, 6, 0.75)
@@ -309,11 +309,11 @@ def test_paper_shader_runs_and_differs(small_display, two_eyes, views2):
     assert rel > 1e-3
 
 
-def test_lfsim_factorize_callable_after_subpackage_import(small_display, two_eyes, views2):
-    """`lfsim.factorize` stays callable although this module imported the subpackage."""
-    import lfsim.factorize as sub
+def test_lfsim_factorize_is_the_function_after_subpackage_import(small_display, two_eyes, views2):
+    """`lfsim.factorize` is the function, also after the subpackage was imported."""
+    import lfsim.factorization  # noqa: F401
 
-    assert lfsim.factorize is sub
+    assert lfsim.factorize is factorize
     a = lfsim.factorize(views2, two_eyes, small_display, rank=1, beta=0.5, iterations=2)
     b = factorize(views2, two_eyes, small_display, rank=1, beta=0.5, iterations=2)
     np.testing.assert_array_equal(a.masks.front, b.masks.front)
@@ -533,7 +533,7 @@ def test_shader_inverse_maps_are_exact_inverses():
 def test_compare_methods_measures_the_shader_difference(small_display, two_eyes, views2):
     """`compare_methods` runs both methods from the same init and reports the same numbers as
     factorize + reconstruct + psnr; a method compared with itself differs by exactly nothing."""
-    from lfsim.factorize import compare_methods
+    from lfsim.factorization import compare_methods
 
     out = compare_methods(views2, two_eyes, small_display, rank=3, beta=0.25, iterations=12, seed=1)
     assert out["baseline"] == "exact" and set(out["methods"]) == {"exact", "paper-shader"}

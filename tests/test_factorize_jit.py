@@ -3,7 +3,7 @@
 The live loop (``lfsim.driver.live``) calls ``factorize`` every tracking frame with new eye
 positions of the same shapes, warm-started from the previous masks; the evaluation calls it with
 many different shapes in one process. Every case here is checked against the float64 scipy
-reference (``lfsim.factorize.reference``), not only for "it runs".
+reference (``lfsim.factorization.reference``), not only for "it runs".
 """
 
 import gc
@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import lfsim
-from lfsim.factorize import factorize
-from lfsim.factorize._common import prepare
-from lfsim.factorize.exact import ExactCore, _gc_paused
-from lfsim.factorize.reference import reference_factorize
+from lfsim.factorization import factorize
+from lfsim.factorization._common import prepare
+from lfsim.factorization.exact import ExactCore, _gc_paused
+from lfsim.factorization.reference import reference_factorize
 from lfsim.synthetic import planes_views
 
 RTOL_E = 2e-5     # per-iteration energy, float32 core vs float64 reference (as in test_factorize)
@@ -239,7 +239,7 @@ def test_factorizer_frames_match_factorize_and_reference():
     """``Factorizer``: the first call equals ``factorize`` bit for bit; later frames with moving
     eyes and ``init="previous"`` continue from the device layers and each equals the reference
     started from the previous frame's masks; no frame records the step anew."""
-    from lfsim.factorize import Factorizer
+    from lfsim.factorization import Factorizer
 
     d = lfsim.Display.prototype().crop(44, 30)
     fz = Factorizer(d, rank=2, n_views=2)
@@ -272,7 +272,7 @@ def test_factorizer_frames_match_factorize_and_reference():
 
 
 def test_factorizer_bad_input():
-    from lfsim.factorize import Factorizer
+    from lfsim.factorization import Factorizer
 
     d = lfsim.Display.prototype().crop(24, 16)
     eyes = lfsim.eyes_from_head([0.0, 0.0, 0.75])
@@ -293,7 +293,7 @@ def test_factorizer_bad_input():
 def test_device_packing_matches_numpy_packets():
     """Layers are packed and unpacked on the device; the packets equal the numpy layout of
     ``_jit.to_packets`` (padding 0) and the round trip is exact."""
-    from lfsim.factorize._jit import to_packets
+    from lfsim.factorization._jit import to_packets
 
     d = lfsim.Display.prototype().crop(20, 12)
     eyes = lfsim.eyes_from_head([0.0, 0.0, 0.75])

@@ -3,7 +3,7 @@
 import numpy as np
 
 import lfsim
-from lfsim.factorize import factorize, reconstruct
+from lfsim.factorization import factorize, reconstruct
 from lfsim.synthetic import planes_views
 
 

@@ -7,12 +7,12 @@ Measured side by side in one process (DESIGN.md §6, issue 2):
 * iterations per second of the core at 480×270, T = 4, 2 views, with 1 and 2 Dr.Jit threads
   (interleaved), its ratio to the reference and its distance from the DESIGN.md §6 floor;
 * the per-frame cost of a tracking loop: ``factorize`` per frame vs a persistent
-  :class:`lfsim.factorize.Factorizer`;
+  :class:`lfsim.factorization.Factorizer`;
 * the floor: floating-point operations per iteration over the machine's stated float32 FMA peak
   and over its measured float32 rate (numpy matmul), and the compulsory memory traffic per
   iteration over the measured copy bandwidth; the core's time is printed as a multiple of each;
 * how far the reproduced paper shader (``"paper-shader"``) is from ``"exact"`` in PSNR, energy
-  and masks after the same iterations from the same init (:func:`lfsim.factorize.compare_methods`).
+  and masks after the same iterations from the same init (:func:`lfsim.factorization.compare_methods`).
 
 Timings are the median of several iterations after a warm-up (kernel compilation excluded);
 the machine is shared, so the minimum is recorded too.
@@ -39,7 +39,7 @@ def _eyes(n: int) -> np.ndarray:
 
 
 def _problem(W: int, H: int, n_views: int, T: int = 4, seed: int = 0):
-    from ..factorize._common import prepare
+    from ..factorization._common import prepare
     from ..geometry import Display
 
     d = Display.prototype().crop(W, H)
@@ -122,7 +122,7 @@ def _timeit(f) -> float:
 
 
 def _time_core(prob, iterations: int):
-    from ..factorize.exact import ExactCore
+    from ..factorization.exact import ExactCore
 
     core = ExactCore(prob, history_psnr=True)
     core.upload_layers(prob.front0, prob.rear0)
@@ -133,7 +133,7 @@ def _time_core(prob, iterations: int):
 
 
 def _time_reference(prob, iterations: int):
-    from ..factorize.reference import ReferenceOperator, reference_factorize
+    from ..factorization.reference import ReferenceOperator, reference_factorize
 
     t = time.perf_counter()
     op = ReferenceOperator(prob.eyes, prob.display, prob.mask)
@@ -169,7 +169,7 @@ def _realtime(quick: bool, peaks: dict) -> dict:
     """
     import drjit as dr
 
-    from ..factorize.exact import ExactCore
+    from ..factorization.exact import ExactCore
 
     W, H, n, T = 480, 270, 2, 4
     prob = _problem(W, H, n, T)
@@ -223,7 +223,7 @@ def _live_loop(quick: bool) -> dict:
     480×270, T = 4, 2 views, 5 iterations per frame, eyes moving 2 mm per frame, warm start from
     the previous frame; interleaved; the overhead is the frame time minus its iterations.
     """
-    from ..factorize import Factorizer, factorize
+    from ..factorization import Factorizer, factorize
     from ..geometry import eyes_from_head
 
     W, H, n, T, K = 480, 270, 2, 4, 5
@@ -258,7 +258,7 @@ def _live_loop(quick: bool) -> dict:
 
 def _shader_vs_exact(quick: bool) -> dict:
     """Quality and speed of ``"paper-shader"`` vs ``"exact"`` on a three-depth scene, same init."""
-    from ..factorize import compare_methods
+    from ..factorization import compare_methods
     from ..geometry import Display, eyes_from_head
     from ..masks import beta_from_paper
     from ..synthetic import planes_views
@@ -320,4 +320,4 @@ def run(quick: bool = False) -> dict:
             "paper_shader_vs_exact": shader, "load_average": _loadavg(),
             "drjit_threads": int(dr.thread_count()),
             "notes": "core = lfsim.factorize 'exact' on Dr.Jit LLVM (float32); reference = scipy.sparse "
-                     "float64 (lfsim.factorize.reference); ratio = reference / core s/it (medians)."}
+                     "float64 (lfsim.factorization.reference); ratio = reference / core s/it (medians)."}

@@ -68,7 +68,7 @@ def evaluate_masks(masks, views, eyes, display) -> dict:
     """
     import numpy as np
 
-    from ..factorize import reconstruct
+    from ..factorization import reconstruct
     from ..masks import beta_to_paper
     from ..metrics import psnr, psnr_per_view
     from ..weights import tracked_weights

@@ -57,7 +57,7 @@ def run(args) -> int:
 
     from .. import __version__
     from .._files import atomic_write_json
-    from ..factorize import METHODS, factorize
+    from ..factorization import METHODS, factorize
     from ..io import load_masks, load_views, read_views_meta, save_masks
     from ..masks import beta_from_paper, beta_to_paper
     from .evaluate import METRICS_FORMAT, METRICS_VERSION, _finite, check_same_geometry, evaluate_masks
@@ -65,7 +65,7 @@ def run(args) -> int:
     if args.method not in METHODS:
         raise ValueError(f"unknown factorization method {args.method!r}; valid methods: {', '.join(sorted(METHODS))}")
     if args.backend != "llvm":          # fail early, with a one-line message, if CUDA is unusable
-        from ..factorize._jit import backend as jit_backend
+        from ..factorization._jit import backend as jit_backend
         try:
             jit_backend(args.backend)
         except RuntimeError as exc:

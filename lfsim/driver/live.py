@@ -4,7 +4,7 @@ For each new tracker sample (paper §4.2): predict the eye positions at the expe
 photon, size the view cone to the tracker's measured noise, the head speed and the measured
 latency (paper §3.3, :class:`~lfsim.tracking.ViewConePolicy`), get target views for the
 constrained points from a pluggable *target source*, run ``k`` iterations of
-:func:`lfsim.factorize.factorize` warm-started from the masks on screen, convert to drive levels
+:func:`lfsim.factorization.factorize` warm-started from the masks on screen, convert to drive levels
 and hand them to the :class:`~lfsim.driver.playback.Player`, which swaps them in at the next
 cycle boundary. When that set's sub-frame 0 is presented the update's end-to-end latency
 (tracker capture → first photon) and its parts are known (:class:`LiveUpdate`).
@@ -223,7 +223,7 @@ class LiveLoop:
         Latency assumed for cone sizing and prediction until one has been measured.
     factorize : callable, optional
         ``factorize(views, eyes, display, *, rank, beta, iterations, method, init, seed)``
-        (default :func:`lfsim.factorize.factorize`).
+        (default :func:`lfsim.factorization.factorize`).
     recorder : Recorder, optional
         Records the tracker stream, the updates and the mask sequence.
     warm_floor : float
@@ -257,7 +257,7 @@ class LiveLoop:
         self.predict = bool(predict)
         self.latency_guess_s = float(latency_guess_s)
         if factorize is None:
-            from ..factorize import factorize as _fz
+            from ..factorization import factorize as _fz
             factorize = _fz
         self._factorize = factorize
         self.fk = dict(fk or {})

@@ -14,7 +14,7 @@ A recording is a folder (``docs/driver.md`` "Recording format")::
 :func:`replay` re-simulates the session: at each evaluation time it takes the mask set that
 was on screen, the **true** eye positions (the simulated tracker's path; for a real tracker the
 recorded poses, flagged as such, or a head path you supply), simulates the perceived views
-(ideal stack = :func:`lfsim.factorize.reconstruct`, or a :mod:`lfsim.stack` model), and
+(ideal stack = :func:`lfsim.factorization.reconstruct`, or a :mod:`lfsim.stack` model), and
 compares them with the targets rendered for the true eyes: PSNR per frame and eye, and flicker.
 """
 
@@ -210,7 +210,7 @@ def _simulator(sim):
     if callable(sim):
         return sim, getattr(sim, "__name__", "custom")
     if sim in (None, "ideal"):
-        from ..factorize import reconstruct
+        from ..factorization import reconstruct
         return (lambda m, e, d: reconstruct(m, e, d)), "ideal"
     from .. import stack
 

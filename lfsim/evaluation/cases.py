@@ -172,7 +172,7 @@ def _init_masks(kind: str, rank: int, display, eyes, beta: float):
 def perceive(masks, eyes, display, model: str):
     """Perceived views ``(N, H, W, 3)`` of ``masks`` at ``eyes`` through stack model ``model``."""
     if model in (None, "", "ideal"):
-        from ..factorize import reconstruct
+        from ..factorization import reconstruct
 
         return np.asarray(reconstruct(masks, eyes, display), np.float32)
     from ..stack import simulate
@@ -233,7 +233,7 @@ def _nz(eyes, display) -> int:
 # ----------------------------------------------------------------------------- case kinds
 def factorize_case(case: dict) -> dict:
     """Targets → factorize → perceived views through the stack → PSNR (see module docstring)."""
-    from ..factorize import factorize
+    from ..factorization import factorize
     from ..geometry import perceived_fov_deg
 
     display = case_display(case)
@@ -296,7 +296,7 @@ def factorize_case(case: dict) -> dict:
 
 def sequence_case(case: dict) -> dict:
     """A head moving along ``path_cm`` (x from, to) over ``frames``; ``k`` warm iterations per frame."""
-    from ..factorize import factorize
+    from ..factorization import factorize
 
     display = case_display(case)
     seq = {"path_cm": [-10.0, 10.0], "frames": 10, "k": 5, **case.get("sequence", {})}
@@ -342,7 +342,7 @@ def sequence_case(case: dict) -> dict:
 
 def rung_cost_case(case: dict) -> dict:
     """Factorize once (ideal model), then time and score each stack model rung at the eyes."""
-    from ..factorize import factorize
+    from ..factorization import factorize
 
     display = case_display(case)
     eyes, ev = case_eyes(case)

@@ -299,7 +299,7 @@ def _check_names(cfg: dict, source: str) -> None:
     methods += [(f"[sweep] methods[{i}]", m) for i, m in enumerate(cfg.get("sweep", {}).get("methods", []))]
     methods = [(w, m) for w, m in methods if m is not None]
     if methods:
-        from ..factorize import METHODS
+        from ..factorization import METHODS
 
         for where, m in methods:
             if m not in METHODS:

@@ -424,7 +424,7 @@ def build_wide_fov(exp: Experiment, ctx: RunContext) -> dict:
 def build_speed(exp: Experiment, ctx: RunContext) -> dict:
     """PSNR vs. wall time and vs. iteration for every method × rank × resolution; Pareto front;
     the cost of each stack model rung."""
-    from ..factorize import METHODS
+    from ..factorization import METHODS
     from ..plotting.speed import plot_speed_accuracy
 
     sw = exp.section("sweep")

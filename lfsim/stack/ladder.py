@@ -271,7 +271,7 @@ def _levels(front, rear, display, eyes, params, backend="llvm"):
 
 def _ideal(front, rear, display, eyes, masks):
     """The core's multiplicative model (``lfsim.reconstruct``: 0 on unconstrained rays)."""
-    from ..factorize import reconstruct
+    from ..factorization import reconstruct
 
     return np.asarray(reconstruct((front, rear), eyes, display), dtype=np.float32)
 

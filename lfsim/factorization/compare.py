@@ -26,7 +26,7 @@ def compare_methods(views, eyes, display, *, rank: int, beta, iterations: int, m
     rank, beta, iterations, seed, init, backend
         As for :func:`lfsim.factorize`; every method gets the same initial masks.
     methods : sequence of str
-        Keys of :data:`lfsim.factorize.METHODS`; the first is the baseline of the differences.
+        Keys of :data:`lfsim.factorization.METHODS`; the first is the baseline of the differences.
 
     Returns
     -------

@@ -21,9 +21,6 @@ Chen et al., J. SID 22 (2014), §3.1–3.2, §4.2.1 and appendix A.
 
 from __future__ import annotations
 
-import sys as _sys
-import types as _types
-
 import numpy as np
 
 from ..geometry import Display, check_eyes
@@ -150,17 +147,3 @@ def reconstruct(masks, eyes, display: Display | None = None) -> np.ndarray:
         out[i] = np.where(mask[i][..., None], R, 0.0)
     return out
 
-
-class _CallableModule(_types.ModuleType):
-    """``lfsim.factorize`` is both this subpackage and the function :func:`factorize`.
-
-    Once any ``lfsim.factorize.*`` module is imported, Python binds the attribute
-    ``lfsim.factorize`` to the subpackage, shadowing the lazily exported function; making the
-    package callable keeps ``lfsim.factorize(views, eyes, display, ...)`` working either way.
-    """
-
-    def __call__(self, *args, **kwargs):
-        return factorize(*args, **kwargs)
-
-
-_sys.modules[__name__].__class__ = _CallableModule
