@@ -299,11 +299,10 @@ def polarized_views(front, rear, display, eyes, params, *, full: bool, backend: 
     levels : (lf, lg) int arrays or None
         Drive levels (``(T, H, W, 3)``) when the calibration is not ``"on-axis"``.
     """
-    from dataclasses import replace
 
     from ..factorization._jit import backend as jit_backend
     from ..factorization._jit import next_pow2
-    from .ladder import _calibration_luts, on_axis_responses
+    from .ladder import _calibration_luts, _rung_elements
     from .panel import stack_tables
 
     dr, m = jit_backend(backend)
@@ -313,15 +312,7 @@ def polarized_views(front, rear, display, eyes, params, *, full: bool, backend: 
     H, W = display.shape
     HW = H * W
     P = next_pow2(4 * T)
-    curves0 = on_axis_responses(tab, display.bit_depth)
-    i_ref = curves0["white"]
-    bl = params.backlight if full else replace(params.backlight, nonuniformity=0.0)
-    dif = params.diffuser if (full and params.diffuser.enabled) else None
-    mis = params.misalignment if (full and not params.misalignment.is_identity) else None
-    tmp = params.temporal if (full and params.temporal.enabled) else None
-    gap = mis.gap_error_m if mis is not None else 0.0
-    zf, zg = display.front_z + 0.5 * gap, display.rear_z - 0.5 * gap
-    half = (0.5 * display.panel_size[0] * display.pitch_m, 0.5 * display.panel_size[1] * display.pitch_m)
+    curves0, i_ref, bl, dif, mis, tmp, zf, zg, half = _rung_elements(tab, display, params, full)
     tables = _level_tables(dr, m, tab, K, params.stack.key())
     GG = tab.k.size ** 2
     kern = _Kernels(dr, m, display, T, P)

@@ -337,12 +337,17 @@ def _tracked_levels(tab: StackTables, front, rear, display: Display, point, tile
     return lf, lg
 
 
-def _polarized(front, rear, display, eyes, params: StackParams, *, full: bool, progress=None):
-    tab = stack_tables(params.stack)
-    K = 2 ** display.bit_depth
-    T = front.shape[0]
+def _rung_elements(tab, display: Display, params: "StackParams", full: bool):
+    """The elements a polarized rung uses, shared by the numpy and Dr.Jit paths.
+
+    ``full`` (the ``prototype`` rung) switches on backlight non-uniformity, diffuser,
+    misalignment and LC temporal response; ``tn`` keeps only the cells, polarizers and the
+    backlight's angular falloff. Returns ``(curves0, i_ref, backlight, diffuser | None,
+    misalignment | None, temporal | None, z_front, z_rear, half_panel_m)``, where ``curves0``
+    are the on-axis responses and ``i_ref`` (3,) the on-axis white-white intensity.
+    """
     curves0 = on_axis_responses(tab, display.bit_depth)
-    i_ref = curves0["white"]                                           # (3,) white-white on-axis
+    i_ref = curves0["white"]
     bl = params.backlight if full else replace(params.backlight, nonuniformity=0.0)
     dif = params.diffuser if (full and params.diffuser.enabled) else None
     mis = params.misalignment if (full and not params.misalignment.is_identity) else None
@@ -350,6 +355,14 @@ def _polarized(front, rear, display, eyes, params: StackParams, *, full: bool, p
     gap = mis.gap_error_m if mis is not None else 0.0
     zf, zg = display.front_z + 0.5 * gap, display.rear_z - 0.5 * gap
     half = (0.5 * display.panel_size[0] * display.pitch_m, 0.5 * display.panel_size[1] * display.pitch_m)
+    return curves0, i_ref, bl, dif, mis, tmp, zf, zg, half
+
+
+def _polarized(front, rear, display, eyes, params: StackParams, *, full: bool, progress=None):
+    tab = stack_tables(params.stack)
+    K = 2 ** display.bit_depth
+    T = front.shape[0]
+    curves0, i_ref, bl, dif, mis, tmp, zf, zg, half = _rung_elements(tab, display, params, full)
     if params.calibration == "on-axis":
         lf = drive_levels(front, curves0["front"])
         lg = drive_levels(rear, curves0["rear"])
