@@ -157,11 +157,8 @@ def load_views(path):
     """
     path = Path(path)
     with _open_input(path) as inp:
-        header, specs = _header_from_input(inp, path, VIEWS_FORMAT, VIEWS_VERSION, _VIEWS_REQUIRED)
-        display = _display_from_header(header, path)
-        eyes = _eyes_from_header(header, path)
+        header, specs, display, eyes = _geometry_from_input(inp, path, VIEWS_FORMAT, VIEWS_VERSION, _VIEWS_REQUIRED)
         n = _int_field(header, "count", path, minimum=1)
-        _check_dims(header, display, path)
         names = header["parts"]
         if not isinstance(names, list) or len(names) != n:
             raise FileFormatError(f"{path}: field 'parts' must list {n} part names, got {names!r}")
@@ -252,11 +249,8 @@ def load_masks(path) -> Masks:
     """Read a mask file into a :class:`lfsim.Masks` (masks and all their metadata)."""
     path = Path(path)
     with _open_input(path) as inp:
-        header, specs = _header_from_input(inp, path, MASKS_FORMAT, MASKS_VERSION, _MASKS_REQUIRED)
-        display = _display_from_header(header, path)
-        eyes = _eyes_from_header(header, path)
+        header, specs, display, eyes = _geometry_from_input(inp, path, MASKS_FORMAT, MASKS_VERSION, _MASKS_REQUIRED)
         T = _int_field(header, "rank", path, minimum=1)
-        _check_dims(header, display, path)
         if _int_field(header, "bit_depth", path) != display.bit_depth:
             raise FileFormatError(f"{path}: field 'bit_depth' = {header['bit_depth']} disagrees with "
                                   f"display.bit_depth = {display.bit_depth}")
@@ -517,6 +511,15 @@ def _read_header(path, fmt: str, version: int, required) -> tuple[dict, list]:
     path = Path(path)
     with _open_input(path) as inp:
         return _header_from_input(inp, path, fmt, version, required)
+
+
+def _geometry_from_input(inp, path: Path, fmt: str, version: int, required):
+    """Validated header, part specs, display and eye points of an open lfsim file."""
+    header, specs = _header_from_input(inp, path, fmt, version, required)
+    display = _display_from_header(header, path)
+    eyes = _eyes_from_header(header, path)
+    _check_dims(header, display, path)
+    return header, specs, display, eyes
 
 
 def _header_from_input(inp, path: Path, fmt: str, version: int, required) -> tuple[dict, list]:
