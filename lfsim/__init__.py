@@ -11,8 +11,7 @@ never imports Mitsuba. Importing lfsim first selects a working libLLVM for Dr.Ji
 
 from __future__ import annotations
 
-import importlib
-
+from ._lazy import lazy_getattr as _lazy_getattr
 from ._llvm import ensure_llvm as _ensure_llvm
 
 __version__ = "0.1.0"
@@ -77,13 +76,7 @@ _API = {
 __all__ = sorted(_API) + ["__version__"]
 
 
-def __getattr__(name: str):
-    mod = _API.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'lfsim' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{mod}", __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = _lazy_getattr(__name__, _API, globals())
 
 
 def __dir__():

@@ -11,6 +11,7 @@ GL modules import moderngl/glfw only when a backend is created.
 
 from __future__ import annotations
 
+from .._lazy import lazy_getattr
 from .drive import DriveSet, drive_set, drive_to_masks, resolve_calibrations
 from .patterns import MODES, PATTERNS, test_pattern
 from .playback import DriverWarning, FrameStats, Player, SwapEvent, VirtualClock
@@ -30,11 +31,4 @@ _LAZY = {"HeadlessBackend": "gl", "WindowBackend": "gl", "egl_available": "gl",
          "ReplayReport": "recording", "load_recording": "recording"}
 
 
-def __getattr__(name: str):
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'lfsim.driver' has no attribute {name!r}")
-    import importlib
-    value = getattr(importlib.import_module(f".{mod}", __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _LAZY, globals())
