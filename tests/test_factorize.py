@@ -64,8 +64,27 @@ def test_core_operator_matches_reference(small_display, rng):
     y = rng.uniform(0, 1, (3, H, W, 3)).astype(np.float32)
     np.testing.assert_allclose(core.forward(F, G), op.forward(F, G), rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(core.adjoint("G", y, F), op.adjoint("rear", y, F), rtol=1e-5, atol=1e-6)
-    # reconstruct() is a third, numpy implementation of the same forward map
+    # reconstruct() runs the core's forward operator on its own (no targets, no inverse tables)
     np.testing.assert_allclose(reconstruct((F, G), eyes, small_display), op.forward(F, G), rtol=1e-5, atol=1e-6)
+
+
+def test_reconstruct_in_view_groups_matches_reference(small_display, rng, monkeypatch):
+    """Many views are reconstructed in groups (bounded memory); groups of 1, 2 and all agree with
+    the reference, including a last group shorter than the others, and out-of-window rays are 0."""
+    import lfsim.factorization as fz
+
+    eyes = np.concatenate([_off_centre_eyes(), lfsim.eyes_from_head([0.2, -0.05, 0.6]),
+                           [[-0.9, 0.0, 0.3]]])                        # 6 eyes, the last far off-axis
+    H, W = small_display.shape
+    F = rng.uniform(0, 1, (3, H, W, 3)).astype(np.float32)
+    G = rng.uniform(0, 1, (3, H, W, 3)).astype(np.float32)
+    ref = ReferenceOperator(eyes, small_display).forward(F, G)
+    assert (ref[-1] == 0).any()                                       # some rays miss the window
+    for group in (1, 2, 4, 6):
+        monkeypatch.setattr(fz, "RECONSTRUCT_RAYS", group * H * W)
+        got = reconstruct((F, G), eyes, small_display)
+        assert got.shape == (6, H, W, 3) and got.dtype == np.float32
+        np.testing.assert_allclose(got, ref, rtol=1e-5, atol=1e-6)
 
 
 def test_adjoint_gather_tap_counts(small_display):

@@ -29,7 +29,7 @@ from ._common import INIT_RANGE, FactorizeResult, prepare
 from . import exact as _exact
 from . import paper_shader as _paper_shader
 from .compare import compare_methods
-from .exact import Factorizer
+from .exact import Factorizer, RayOperator
 
 __all__ = ["factorize", "Factorizer", "FactorizeResult", "METHODS", "reconstruct", "compare_methods",
            "INIT_RANGE"]
@@ -100,8 +100,16 @@ def factorize(views, eyes, display: Display, *, rank: int, beta, iterations: int
     return impl(prob, backend=backend, callback=callback, history_psnr=history_psnr)
 
 
-def reconstruct(masks, eyes, display: Display | None = None) -> np.ndarray:
+#: Rays per kernel launch of :func:`reconstruct` (views are processed in groups of at most
+#: this many pixels, so memory stays bounded for hundreds of views).
+RECONSTRUCT_RAYS = 1 << 23
+
+
+def reconstruct(masks, eyes, display: Display | None = None, *, backend: str | None = None) -> np.ndarray:
     """Perceived views of an ideal multiplicative stack, time-averaged over the T sub-frames.
+
+    The exact method's forward operator (:class:`lfsim.factorization.exact.RayOperator`) on
+    Dr.Jit; tested against the scipy.sparse reference.
 
     Parameters
     ----------
@@ -110,13 +118,14 @@ def reconstruct(masks, eyes, display: Display | None = None) -> np.ndarray:
     eyes : (N, 3) float, metres
     display : Display, optional
         Default: ``masks.display``.
+    backend : {"llvm", "cuda"}, optional
+        Dr.Jit backend (default llvm).
 
     Returns
     -------
     (N, H, W, 3) float32
         ``(1/T) Σ_t F_t(x_F) G_t(x_G)`` (bilinear); 0 for unconstrained (out-of-window) rays.
     """
-    from ._tables import build_tables
 
     if isinstance(masks, Masks):
         front, rear = masks.front, masks.rear
@@ -131,19 +140,13 @@ def reconstruct(masks, eyes, display: Display | None = None) -> np.ndarray:
     if front.ndim != 4 or front.shape[1:] != (H, W, 3) or rear.shape != front.shape:
         raise ValueError(f"masks must be (T, {H}, {W}, 3) for a {W}x{H} display, got {front.shape} / {rear.shape}")
     eyes = check_eyes(eyes)
-    t = build_tables(eyes, display, inverse=False)
-    T = front.shape[0]
-    out = np.zeros((t.N, H, W, 3), dtype=np.float32)
-
-    def sample(X, tx, ty, i):
-        jx, fx = tx.j[i], tx.f[i].astype(np.float32)[None, None, :, None]
-        jy, fy = ty.j[i], ty.f[i].astype(np.float32)[None, :, None, None]
-        Xx = X[:, :, jx] * (1 - fx) + X[:, :, jx + 1] * fx            # (T, H, W, 3) along x
-        return Xx[:, jy] * (1 - fy) + Xx[:, jy + 1] * fy              # then along y
-
-    mask = t.mask()
-    for i in range(t.N):
-        R = (sample(front, t.xF, t.yF, i) * sample(rear, t.xG, t.yG, i)).sum(axis=0) / T
-        out[i] = np.where(mask[i][..., None], R, 0.0)
+    N, T = eyes.shape[0], front.shape[0]
+    group = max(1, RECONSTRUCT_RAYS // (H * W))
+    op = RayOperator(display, min(N, group), T, backend)
+    op.upload_layers(front, rear)
+    out = np.empty((N, H, W, 3), dtype=np.float32)
+    for s in range(0, N, group):
+        op.set_eyes(eyes[s:s + group])
+        out[s:s + group] = op.forward(None)
     return out
 

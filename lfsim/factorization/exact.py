@@ -35,7 +35,7 @@ from ._jit import backend as _backend
 from ._jit import next_pow2
 from ._tables import build_tables
 
-__all__ = ["ExactCore", "Factorizer", "run"]
+__all__ = ["RayOperator", "ExactCore", "Factorizer", "run"]
 
 #: Views up to this count are unrolled in the texel pass; more use a recorded (symbolic) loop.
 UNROLL_VIEWS = 8
@@ -45,58 +45,53 @@ UNROLL_VIEWS = 8
 UNROLL_VIEWS_REAR = 4
 
 
-class ExactCore:
-    """Device state and kernels of the exact method for one problem.
+class RayOperator:
+    """The exact forward operator on the device: tap tables of N eyes, packed layers, R.
 
-    ``branch_extra`` (class attribute, default True): put the front layer's rare third
-    contributing view pixel per axis behind a symbolic ``if`` (False: always gather it; the
-    benchmark compares both).
+    The part of the core that needs no targets (:func:`lfsim.reconstruct` uses it alone).
+    Layers are packed per texel (``3T`` values padded to a power of two); the tables map every
+    view pixel (ray) to its bilinear taps on each layer.
 
     Parameters
     ----------
-    prob : Problem
-        Validated inputs (:func:`._common.prepare`).
+    display : Display
+    n_views : int
+        Views N (one eye each).
+    rank : int
+        Sub-frames T.
     backend : {"llvm", "cuda"}, optional
-    history_psnr : bool
-        Also accumulate the PSNR term in the ray pass.
     """
 
-    branch_extra = True
-    fused_energy = True
-    energy_reduce = "rows"
-    use_freeze = True
-
-    def __init__(self, prob: Problem, backend: str | None = None, *, history_psnr: bool = True):
+    def __init__(self, display, n_views: int, rank: int, backend: str | None = None):
         dr, m = _backend(backend)
         self.dr, self.m = dr, m
         self.backend = "llvm" if backend is None else backend
-        self.prob = prob
-        T, N = prob.rank, prob.N
-        H, W = prob.display.shape
-        self.T, self.N, self.H, self.W = T, N, H, W
+        self.display = display
+        H, W = display.shape
+        self.T, self.N, self.H, self.W = int(rank), int(n_views), H, W
         self.HW = H * W
-        self.C = 3 * T                           # values per texel
+        self.C = 3 * self.T                      # values per texel
         self.PL = next_pow2(self.C)              # layer packet
-        self.PR = next_pow2(self.C + 3)          # ray packet: samples + W g² R / T
-        if N * self.HW * self.PR >= 2 ** 31:
-            raise ValueError(f"{N} views of {W}x{H} at rank {T} need {N * self.HW * self.PR * 4 / 2**30:.1f} GiB "
-                             "of per-ray buffers, beyond the core's 32-bit indexing; use a crop or fewer views")
-        self.psnr = history_psnr
-        self.eps = float(prob.eps)
-        self.clamp = bool(prob.clamp)
-        self.set_geometry(prob.eyes, prob.mask)
-        self.set_targets(prob.views, prob.beta, prob.gain)
 
-    @property
-    def _frozen(self):
-        """The frozen step shared by every core of this backend and static parameters.
+    def set_eyes(self, eyes, mask=None) -> None:
+        """Forward tap tables for ``eyes`` (N, 3) metres (N may differ from the last call);
+        constrained rays ``mask`` (N, H, W) bool (default: the rays that hit both layers inside
+        the window)."""
+        t = build_tables(eyes, self.display, inverse=False)
+        self.N = t.N
+        self.tables = t
+        self.tab = self._taps(t)
+        self.mask = np.asarray(t.mask() if mask is None else mask, dtype=bool)
+        self.w = self._f32(self.mask)
+        self.dr.eval(self.tab, self.w)
 
-        Keyed (:func:`_frozen_step`) by the ``static`` tuple of :meth:`_consts`, which holds
-        every Python-level parameter the kernels are traced with (shapes, tap counts, flags,
-        class); within one, Dr.Jit keys recordings by the device arrays' types and sizes. So
-        cores of the same shapes and settings share one recording and never re-trace.
-        """
-        return _frozen_step(self.dr, (self.backend, self._static()))
+    def _taps(self, t) -> dict:
+        tab = {}
+        for key in ("xF", "yF", "xG", "yG"):
+            taps = getattr(t, key)
+            tab["j" + key] = self._u32(taps.j)
+            tab["f" + key] = self._f32(taps.f)
+        return tab
 
     # ------------------------------------------------------------------ uploads
     def _own(self, x):
@@ -119,68 +114,6 @@ class ExactCore:
 
     def _f32(self, a):
         return self._own(self.m.Float(np.ascontiguousarray(a, dtype=np.float32).ravel()))
-
-    def set_geometry(self, eyes, mask) -> None:
-        """(Re)build the sampling tables for new eyes (same count N) and constrained mask.
-
-        Parameters
-        ----------
-        eyes : (N, 3) float, metres
-        mask : (N, H, W) bool
-            Constrained rays (geometric mask of ``eyes``, optionally & a user W).
-
-        The targets' weighting depends on the mask: call :meth:`set_targets` afterwards.
-        Kernels are reused from Dr.Jit's cache and the frozen step is replayed (same tap counts)
-        or recorded for the new tap counts.
-        """
-        t = build_tables(eyes, self.prob.display)
-        self.tables = t
-        tab = {}
-        for key in ("xF", "yF", "xG", "yG"):
-            taps = getattr(t, key)
-            tab["j" + key] = self._u32(taps.j)
-            tab["f" + key] = self._f32(taps.f)
-            idx, w = t.inv[key]
-            tab["i" + key] = self._u32(idx)
-            tab["w" + key] = self._f32(w)
-            tab["K" + key] = int(idx.shape[2])
-        for L in ("F", "G"):
-            # lanes → columns: columns where some view needs a third tap along x go last, so the
-            # symbolic `if` around that tap is coherent across SIMD lanes
-            _, w = t.inv["x" + L]
-            extra = (w[:, :, 2:] != 0).any(axis=(0, 2)) if w.shape[2] > 2 else np.zeros(self.W, bool)
-            tab["px" + L] = self._u32(np.argsort(extra, kind="stable"))
-        self.tab = tab
-        self.mask = np.asarray(mask, dtype=bool)
-        self.w = self._f32(self.mask)
-        self.dr.eval(tab, self.w)                 # the uploads' copies: one batch, before any use
-
-    def set_targets(self, views, beta, gain) -> None:
-        """Upload βL, the weights folded into ``W g βL / T`` and the optional ray gain.
-
-        ``views`` (N, H, W, 3) float32 linear; ``beta`` a float or (N, H, W) float32 (the same
-        array as ``prob.beta`` counts as ``prob.beta_scalar`` where that is set); ``gain``
-        (N, H, W, 3) or None. Call after :meth:`set_geometry` (the weights come from its mask).
-        """
-        m, T = self.m, self.T
-        if beta is self.prob.beta and self.prob.beta_scalar is not None:
-            beta = self.prob.beta_scalar
-        scalar = float(beta) if np.ndim(beta) == 0 else None
-        L = np.asarray(views, dtype=np.float32).reshape(self.N * self.HW, 3)
-        b = np.broadcast_to(np.asarray(beta, dtype=np.float32), (self.N, self.H, self.W)).reshape(-1, 1)
-        BL = (b * L).astype(np.float32)
-        wmask = self.mask.reshape(-1, 1).astype(np.float32)
-        g = None if gain is None else np.asarray(gain, dtype=np.float32).reshape(-1, 3)
-        self.BL = [self._f32(BL[:, c]) for c in range(3)]
-        yn = wmask * BL / T if g is None else wmask * g * BL / T
-        self.yn = self._f32(np.concatenate([yn, np.zeros((yn.shape[0], 1), np.float32)], axis=1))  # packets of 4
-        self.gain = None if g is None else [self._f32(g[:, c]) for c in range(3)]
-        if scalar is not None:
-            self.invb2 = self.dr.opaque(m.Float, 1.0 / (scalar * scalar))
-        else:
-            self.invb2 = self._f32(1.0 / (b[:, 0].astype(np.float64) ** 2))
-        self.dr.eval(self.BL, self.yn, self.gain, self.invb2)
-        self.n_constrained = int(self.mask.sum())
 
     def _planar_index(self):
         """For every value of a ``(T, H, W, 3)`` layer (C order), its index in the packed layer."""
@@ -256,6 +189,135 @@ class ExactCore:
             out.append(dr.fma(top, gy, bot * fy))
         return out
 
+    def forward(self, front, rear=None) -> np.ndarray:
+        """R = (1/T) Σ_t F_t G_t for every ray on the device ``(N, H, W, 3)`` float32 (0 off W).
+
+        ``front``/``rear`` are ``(T, H, W, 3)`` layers; ``forward()`` with none uses the layers
+        already uploaded (:meth:`upload_layers`).
+        """
+        dr, m, T = self.dr, self.m, self.T
+        if front is not None:
+            self.upload_layers(front, rear)
+        idx, tx, ty, n = self._ray_coords()
+        fs = self._bilinear(self.Fb, "F", tx, ty, n)
+        gs = self._bilinear(self.Gb, "G", tx, ty, n)
+        R = []
+        for c in range(3):
+            acc = fs[c] * gs[c]
+            for t in range(1, T):
+                acc = dr.fma(fs[3 * t + c], gs[3 * t + c], acc)
+            R.append(acc * (1.0 / T) * self.w)
+        R = m.ArrayXf(R)
+        dr.eval(R)
+        return np.stack([R[c].numpy() for c in range(3)], -1).reshape(self.N, self.H, self.W, 3)
+
+
+class ExactCore(RayOperator):
+    """Device state and kernels of the exact method for one problem.
+
+    ``branch_extra`` (class attribute, default True): put the front layer's rare third
+    contributing view pixel per axis behind a symbolic ``if`` (False: always gather it; the
+    benchmark compares both).
+
+    Parameters
+    ----------
+    prob : Problem
+        Validated inputs (:func:`._common.prepare`).
+    backend : {"llvm", "cuda"}, optional
+    history_psnr : bool
+        Also accumulate the PSNR term in the ray pass.
+    """
+
+    branch_extra = True
+    fused_energy = True
+    energy_reduce = "rows"
+    use_freeze = True
+
+    def __init__(self, prob: Problem, backend: str | None = None, *, history_psnr: bool = True):
+        super().__init__(prob.display, prob.N, prob.rank, backend)
+        self.prob = prob
+        N = self.N
+        self.PR = next_pow2(self.C + 3)          # ray packet: samples + W g² R / T
+        if N * self.HW * self.PR >= 2 ** 31:
+            raise ValueError(f"{N} views of {self.W}x{self.H} at rank {self.T} need {N * self.HW * self.PR * 4 / 2**30:.1f} GiB "
+                             "of per-ray buffers, beyond the core's 32-bit indexing; use a crop or fewer views")
+        self.psnr = history_psnr
+        self.eps = float(prob.eps)
+        self.clamp = bool(prob.clamp)
+        self.set_geometry(prob.eyes, prob.mask)
+        self.set_targets(prob.views, prob.beta, prob.gain)
+
+    @property
+    def _frozen(self):
+        """The frozen step shared by every core of this backend and static parameters.
+
+        Keyed (:func:`_frozen_step`) by the ``static`` tuple of :meth:`_consts`, which holds
+        every Python-level parameter the kernels are traced with (shapes, tap counts, flags,
+        class); within one, Dr.Jit keys recordings by the device arrays' types and sizes. So
+        cores of the same shapes and settings share one recording and never re-trace.
+        """
+        return _frozen_step(self.dr, (self.backend, self._static()))
+
+    def set_geometry(self, eyes, mask) -> None:
+        """(Re)build the sampling tables for new eyes (same count N) and constrained mask.
+
+        Parameters
+        ----------
+        eyes : (N, 3) float, metres
+        mask : (N, H, W) bool
+            Constrained rays (geometric mask of ``eyes``, optionally & a user W).
+
+        The targets' weighting depends on the mask: call :meth:`set_targets` afterwards.
+        Kernels are reused from Dr.Jit's cache and the frozen step is replayed (same tap counts)
+        or recorded for the new tap counts.
+        """
+        t = build_tables(eyes, self.display)
+        self.tables = t
+        tab = self._taps(t)
+        for key in ("xF", "yF", "xG", "yG"):
+            idx, w = t.inv[key]
+            tab["i" + key] = self._u32(idx)
+            tab["w" + key] = self._f32(w)
+            tab["K" + key] = int(idx.shape[2])
+        for L in ("F", "G"):
+            # lanes → columns: columns where some view needs a third tap along x go last, so the
+            # symbolic `if` around that tap is coherent across SIMD lanes
+            _, w = t.inv["x" + L]
+            extra = (w[:, :, 2:] != 0).any(axis=(0, 2)) if w.shape[2] > 2 else np.zeros(self.W, bool)
+            tab["px" + L] = self._u32(np.argsort(extra, kind="stable"))
+        self.tab = tab
+        self.mask = np.asarray(mask, dtype=bool)
+        self.w = self._f32(self.mask)
+        self.dr.eval(tab, self.w)                 # the uploads' copies: one batch, before any use
+
+    def set_targets(self, views, beta, gain) -> None:
+        """Upload βL, the weights folded into ``W g βL / T`` and the optional ray gain.
+
+        ``views`` (N, H, W, 3) float32 linear; ``beta`` a float or (N, H, W) float32 (the same
+        array as ``prob.beta`` counts as ``prob.beta_scalar`` where that is set); ``gain``
+        (N, H, W, 3) or None. Call after :meth:`set_geometry` (the weights come from its mask).
+        """
+        m, T = self.m, self.T
+        if beta is self.prob.beta and self.prob.beta_scalar is not None:
+            beta = self.prob.beta_scalar
+        scalar = float(beta) if np.ndim(beta) == 0 else None
+        L = np.asarray(views, dtype=np.float32).reshape(self.N * self.HW, 3)
+        b = np.broadcast_to(np.asarray(beta, dtype=np.float32), (self.N, self.H, self.W)).reshape(-1, 1)
+        BL = (b * L).astype(np.float32)
+        wmask = self.mask.reshape(-1, 1).astype(np.float32)
+        g = None if gain is None else np.asarray(gain, dtype=np.float32).reshape(-1, 3)
+        self.BL = [self._f32(BL[:, c]) for c in range(3)]
+        yn = wmask * BL / T if g is None else wmask * g * BL / T
+        self.yn = self._f32(np.concatenate([yn, np.zeros((yn.shape[0], 1), np.float32)], axis=1))  # packets of 4
+        self.gain = None if g is None else [self._f32(g[:, c]) for c in range(3)]
+        if scalar is not None:
+            self.invb2 = self.dr.opaque(m.Float, 1.0 / (scalar * scalar))
+        else:
+            self.invb2 = self._f32(1.0 / (b[:, 0].astype(np.float64) ** 2))
+        self.dr.eval(self.BL, self.yn, self.gain, self.invb2)
+        self.n_constrained = int(self.mask.sum())
+
+    # ------------------------------------------------------------------ kernels
     def sample_pass(self, layer: str):
         """Per-ray packets ``[samples of layer, 0]`` (starts the alternation)."""
         dr, m = self.dr, self.m
@@ -411,23 +473,6 @@ class ExactCore:
             self.Gb = out
 
     # ------------------------------------------------------------------ operator access (tests)
-    def forward(self, front, rear) -> np.ndarray:
-        """R = (1/T) Σ_t F_t G_t for every ray on the device ``(N, H, W, 3)`` float32 (0 off W)."""
-        dr, m, T = self.dr, self.m, self.T
-        self.upload_layers(front, rear)
-        idx, tx, ty, n = self._ray_coords()
-        fs = self._bilinear(self.Fb, "F", tx, ty, n)
-        gs = self._bilinear(self.Gb, "G", tx, ty, n)
-        R = []
-        for c in range(3):
-            acc = fs[c] * gs[c]
-            for t in range(1, T):
-                acc = dr.fma(fs[3 * t + c], gs[3 * t + c], acc)
-            R.append(acc * (1.0 / T) * self.w)
-        R = m.ArrayXf(R)
-        dr.eval(R)
-        return np.stack([R[c].numpy() for c in range(3)], -1).reshape(self.N, self.H, self.W, 3)
-
     def adjoint(self, layer: str, Y, other) -> np.ndarray:
         """``A_Xᵀ Y`` for fixed ``other`` layer (``layer`` "F" or "G"), via the gather kernel.
 

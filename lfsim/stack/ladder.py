@@ -216,7 +216,8 @@ def simulate(masks, eyes, display: Display, *, model: str = DEFAULT_RUNG, params
         Implementation of the polarized rungs (``tn``, ``prototype``): Dr.Jit on the CPU
         (``"llvm"``, default; ``$LFSIM_STACK_BACKEND`` overrides the default) or GPU
         (``"cuda"``), or the numpy reference (``"numpy"``, ~10× slower; the tests compare the
-        two). The ``ideal`` and ``gamma`` rungs use the core's ``lfsim.reconstruct``.
+        two). The ``ideal`` and ``gamma`` rungs use the core's ``lfsim.reconstruct`` (Dr.Jit,
+        on ``"cuda"`` when that is named).
 
     Returns
     -------
@@ -233,14 +234,14 @@ def simulate(masks, eyes, display: Display, *, model: str = DEFAULT_RUNG, params
     front, rear = check_masks(masks, display)
     params = StackParams() if params is None else params
     if model == "ideal":
-        return _ideal(front, rear, display, eyes, masks)
+        return _ideal(front, rear, display, eyes, backend)
     if model == "gamma":
         from .compensation import angular_gain, fit_angular_falloff
 
         a, b = params.gamma_ab_deg or fit_angular_falloff(params.stack,
                                                           falloff_exponent=params.backlight.falloff_exponent)
         gain = angular_gain(display, eyes, a, b)                      # (N, H, W)
-        return (_ideal(front, rear, display, eyes, masks) * gain[..., None]).astype(np.float32)
+        return (_ideal(front, rear, display, eyes, backend) * gain[..., None]).astype(np.float32)
     be = backend or os.environ.get("LFSIM_STACK_BACKEND") or "llvm"
     from .jit import STACK_BACKENDS
 
@@ -269,11 +270,13 @@ def _levels(front, rear, display, eyes, params, backend="llvm"):
     return np.rint(front * (K - 1)).astype(np.int64), np.rint(rear * (K - 1)).astype(np.int64)
 
 
-def _ideal(front, rear, display, eyes, masks):
-    """The core's multiplicative model (``lfsim.reconstruct``: 0 on unconstrained rays)."""
+def _ideal(front, rear, display, eyes, backend=None):
+    """The core's multiplicative model (``lfsim.reconstruct``: 0 on unconstrained rays); a Dr.Jit
+    ``backend`` ("llvm"/"cuda") is passed on, "numpy" runs it on the default one."""
     from ..factorization import reconstruct
 
-    return np.asarray(reconstruct((front, rear), eyes, display), dtype=np.float32)
+    be = backend if backend in ("llvm", "cuda") else None
+    return np.asarray(reconstruct((front, rear), eyes, display, backend=be), dtype=np.float32)
 
 
 def _tiles(display: Display, eye, z_layer: float, tile_px: int):
