@@ -48,7 +48,7 @@ class RunContext:
 
 
 # ----------------------------------------------------------------------------- outputs
-def _caption(exp: Experiment, extra: str = "", *, crops=None) -> str:
+def _caption(exp: Experiment, extra: str = "", *, crops=None, methods=None) -> str:
     from ..plotting.style import NATIVE_PITCH_NOTE
 
     cfg = exp.config
@@ -66,11 +66,12 @@ def _caption(exp: Experiment, extra: str = "", *, crops=None) -> str:
                 else f"constant target {scene.get('value', 0.5)}")
         parts.append(f"Targets: {what}.")
     fact = cfg.get("factorize", {})
-    if "beta_paper" in fact:
+    if "beta_paper" in fact and "β_paper" not in extra:           # not twice (_brightness_note)
         parts.append(f"β_paper = {fact['beta_paper']:g} (lfsim β = β_paper/T, e.g. {fact['beta_paper'] / 4:g} at T = 4).")
     if fact:
         its = f", {fact['iterations']} iterations" if "iterations" in fact else ""
-        parts.append(f"Method {fact.get('method', 'exact')}{its}.")
+        names = ", ".join(methods) if methods else fact.get("method", "exact")
+        parts.append(f"Method{'s' if methods and len(methods) > 1 else ''} {names}{its}.")
     if extra:
         parts.append(extra)
     if exp.quick:
@@ -471,7 +472,8 @@ def build_speed(exp: Experiment, ctx: RunContext) -> dict:
     extra = ("Wall time on this machine's CPU (Dr.Jit LLVM backend), cumulative per iteration, after a 2-iteration "
              "warm-up run that compiles the kernels (compile time: CSV column compile_seconds). Stars: Pareto-optimal "
              f"final states (no other run is both faster and better). {_brightness_note(res[:len(index)])}")
-    return write_outputs(exp, ctx, fig, rows, caption=_caption(exp, extra, crops=sorted({c for _, _, c in index})),
+    return write_outputs(exp, ctx, fig, rows, caption=_caption(exp, extra, crops=sorted({c for _, _, c in index}),
+                                                                 methods=methods),
                          extra={"pareto": [{"method": index[i][0], "rank": index[i][1], "crop": list(index[i][2]),
                                             "seconds": finals[i][0], "psnr_db": finals[i][1]} for i in front]})
 
