@@ -365,14 +365,43 @@ def test_variant_selection(variant):
 
 
 def test_noise_estimate_matches_error_against_converged_render(variant):
-    """The half-difference estimate predicts the real error of a Mitsuba render (vs 2048 spp)."""
+    """The half-difference estimate predicts the real error of a Mitsuba render (vs 2048 spp).
+
+    Edge pixels make the per-render error heavy-tailed (single renders of this 64×48 crop
+    scatter by ±3 dB around the estimate), so the mean squared error over 16 seeds is compared.
+    """
     d = lfsim.Display.prototype().crop(64, 48, (1000, 420))      # trees against the sky
     eye = [[0.02, 0.0, 0.75]]
     ref = render_views("forest", eye, d, spp=2048, seed=7, cache=False, variant=variant)[0]
     for spp in (8, 32):
-        img, info = render_views("forest", eye, d, spp=spp, seed=1, cache=False, return_info=True,
-                                 variant=variant)
-        # the reference's own noise (2048 spp) adds ~1/64 of the 32-spp error variance; the
-        # estimate itself scatters by ~±0.7 dB over seeds at this size (edge pixels are heavy-tailed)
-        true_db = 10 * math.log10(1 / np.mean((img[0].astype(np.float64) - ref) ** 2))
-        assert info.views[0]["noise_psnr_db"] == pytest.approx(true_db, abs=1.5), spp
+        est, true = [], []
+        for seed in range(16):
+            img, info = render_views("forest", eye, d, spp=spp, seed=seed, cache=False, return_info=True,
+                                     variant=variant)
+            est.append(10 ** (-info.views[0]["noise_psnr_db"] / 10))
+            true.append(np.mean((img[0].astype(np.float64) - ref) ** 2))
+        # the reference's own noise (2048 spp) adds ~1/64 of the 32-spp error variance
+        assert 10 * math.log10(np.mean(true) / np.mean(est)) == pytest.approx(0.0, abs=1.0), spp
+
+
+def test_views_get_uncorrelated_noise(variant):
+    """Two nearly identical views (eyes 2 mm apart) rendered at 4 spp: their Monte Carlo noise
+    (residual against a 512-spp render) is uncorrelated, i.e. each view has its own seed stream."""
+    trees = lfsim.Display.prototype().crop(32, 24, (1500, 600))
+    eyes = [[0.0, 0.0, 0.75], [0.002, 0.0, 0.75]]
+    noisy = render_views("forest", eyes, trees, spp=4, cache=False, variant=variant)
+    ref = render_views("forest", eyes, trees, spp=512, seed=7, cache=False, variant=variant)
+    r0, r1 = (noisy - ref).reshape(2, -1)
+    assert np.std(r0) > 0.01                                   # there is noise to correlate
+    corr = float(np.corrcoef(r0, r1)[0, 1])
+    assert abs(corr) < 0.2, f"noise of neighbouring views correlated: {corr:.2f}"
+
+
+def test_seed_streams_give_disjoint_pass_seeds(rng):
+    truth = rng.uniform(0, 1, (8, 8, 3))
+    seeds = []
+    for stream in (0, 1, 12345):
+        rp, seen = synthetic_pass(truth, 0.1)
+        render_adaptive(rp, RenderSettings("direct", spp=8), pixels=64, stream=stream)
+        seeds.append({sd for _, sd in seen})
+    assert not (seeds[0] & seeds[1]) and not (seeds[0] & seeds[2]) and not (seeds[1] & seeds[2])

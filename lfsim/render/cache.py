@@ -26,7 +26,8 @@ from .._files import atomic_path, cache_root
 __all__ = ["CACHE_VERSION", "cache_root", "cache_key", "RenderCache"]
 
 #: Bump when the renderer changes what a cached view would contain.
-CACHE_VERSION = 1
+#: 2: each view renders with its own seed stream (1: every view of a call shared one).
+CACHE_VERSION = 2
 
 
 def cache_key(payload: dict) -> str:

@@ -105,7 +105,8 @@ def render_halves(render_pass, n_per_half: int, halves, *, lanes_per_spp: int, s
         left -= s
 
 
-def render_adaptive(render_pass, settings: RenderSettings, *, pixels: int) -> tuple[np.ndarray, ViewStats]:
+def render_adaptive(render_pass, settings: RenderSettings, *, pixels: int,
+                    stream: int = 0) -> tuple[np.ndarray, ViewStats]:
     """Render one view to the noise target (or with the fixed spp) of ``settings``.
 
     Parameters
@@ -115,6 +116,9 @@ def render_adaptive(render_pass, settings: RenderSettings, *, pixels: int) -> tu
     settings : RenderSettings
     pixels : int
         H·W (to size the passes).
+    stream : int
+        Selects this view's seed stream (with ``settings.seed``): views with different streams
+        get uncorrelated noise (:func:`lfsim.render.render_views` derives it from the eye).
 
     Returns
     -------
@@ -125,7 +129,7 @@ def render_adaptive(render_pass, settings: RenderSettings, *, pixels: int) -> tu
     t0 = time.perf_counter()
     halves = (_Half(), _Half())
     counter = [0]
-    seed_base = (int(settings.seed) & 0x7FFF) << 16
+    seed_base = ((int(settings.seed) + int(stream)) & 0x7FFF) << 16
 
     nonfinite = [0]
 

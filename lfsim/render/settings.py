@@ -71,7 +71,8 @@ class RenderSettings:
     noise_target_db : float
         Adaptive sampling stops once the estimated noise PSNR (peak 1) reaches this, dB.
     seed : int
-        Base seed; view renders derive their pass seeds from it.
+        Base seed; each view derives its own pass seeds from it and its cache key
+        (uncorrelated noise across views).
     reason : str
         Why this integrator was chosen (for the report).
     """

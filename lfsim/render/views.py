@@ -223,7 +223,9 @@ def render_views(scene, eyes, display: Display, *, spp: int | None = None, param
             def render_pass(n, s, sensor=sensor):
                 return mi.render(mscene, sensor=sensor, integrator=integ, spp=int(n), seed=int(s)).numpy()
 
-            img, stats = render_adaptive(render_pass, settings, pixels=H * W)
+            # a seed stream per eye (from its cache key): views sharing one stream would share
+            # their Monte Carlo noise pattern, correlated noise across the light field
+            img, stats = render_adaptive(render_pass, settings, pixels=H * W, stream=int(key[:8], 16))
             out[i] = img
             rec = {"eye_m": eye_l, **stats.to_dict(), "cached": False, "key": key}
             if store is not None:
