@@ -54,7 +54,7 @@ def add_parser(subparsers):
     tm = p.add_argument_group("timing")
     tm.add_argument("--fps", type=float, default=None, help="panel refresh rate (default: the display's, 144)")
     tm.add_argument("--duration", type=float, default=None, metavar="S",
-                    help="run for S seconds (default: headless 1 s, windows until closed)")
+                    help="run for S seconds from the first mask set shown (default: headless 1 s, windows until closed)")
     tm.add_argument("--hold", type=float, default=None, metavar="S",
                     help="seconds per mask file when several are given (default: duration / count)")
     p.add_argument("--calibration", metavar="JSON",
@@ -228,17 +228,23 @@ def run(args) -> int:
             else:
                 playlist = list(args.masks)
             hold = args.hold or (duration / max(len(playlist), 1) if duration else 10.0)
-            start = time.perf_counter()
+
+            def submit(path):
+                n_err = len(player.errors)
+                if not player.submit_file(path):
+                    for msg in player.errors[n_err:]:
+                        print(f"lfsim drive: refused {msg}; still showing the last complete set", file=sys.stderr)
+
             k = 0
+            if playlist:                           # the clock starts once the first set is loaded
+                submit(playlist[0])
+                k = 1
+            start = time.perf_counter()
             should_stop = getattr(be, "should_close", None)
             while True:
                 if playlist and k < len(playlist) * (10 ** 9 if duration is None else 1) and \
                         time.perf_counter() - start >= k * hold:
-                    path = playlist[k % len(playlist)]
-                    n_err = len(player.errors)
-                    if not player.submit_file(path):
-                        for msg in player.errors[n_err:]:
-                            print(f"lfsim drive: refused {msg}; still showing the last complete set", file=sys.stderr)
+                    submit(playlist[k % len(playlist)])
                     k += 1
                 if duration is not None and time.perf_counter() - start >= duration:
                     break

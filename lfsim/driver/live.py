@@ -372,11 +372,13 @@ class LiveLoop:
 
     # ------------------------------------------------------------------ running
     def run(self, duration_s: float, *, threaded: bool = True, poll_interval_s: float = 0.001,
-            update_every_frames: int = 1, should_stop=None) -> dict:
+            update_every_frames: int = 1, should_stop=None, startup_timeout_s: float = 60.0) -> dict:
         """Run the loop for ``duration_s`` of clock time.
 
         ``threaded``: updates in a worker thread, frames on this thread (the GL thread), real
-        clock. Otherwise single-threaded: an update is attempted every ``update_every_frames``
+        clock; ``duration_s`` counts from the first submitted mask set (the first update also
+        compiles the kernels, seconds on a loaded CPU), waiting at most ``startup_timeout_s``
+        for it. Otherwise single-threaded: an update is attempted every ``update_every_frames``
         frames (with a :class:`VirtualClock` updates cost no clock time, which makes runs
         reproducible; with the real clock a slow update blocks frames and shows up as missed
         deadlines).
@@ -407,6 +409,12 @@ class LiveLoop:
         th = threading.Thread(target=worker, name="lfsim-live", daemon=True)
         th.start()
         try:
+            give_up = time.perf_counter() + float(startup_timeout_s)
+            while not self.updates and not stop.is_set() and time.perf_counter() < give_up and \
+                    not (should_stop and should_stop()):
+                if not self.player.step():
+                    time.sleep(self.player.period_s)
+            end = self.clock() + float(duration_s)
             while self.clock() < end and not stop.is_set() and not (should_stop and should_stop()):
                 if not self.player.step():
                     time.sleep(self.player.period_s)
