@@ -107,7 +107,7 @@ def plot_psnr_vs_depth(offsets_cm, series: dict, *, images: dict | None = None, 
     ax.set_xlabel("scene centre relative to the display centre (cm, + toward the viewer)")
     ax.set_ylabel("PSNR (dB)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=6, ncol=2, loc="best")
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))      # outside: 13 curves
     if title:
         ax.set_title(title, fontsize=10)
     if images:
