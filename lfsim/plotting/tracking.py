@@ -35,16 +35,22 @@ def plot_tracking_sequence(head_x_cm, series: dict, *, flicker: dict | None = No
         axes[0].plot(frames, reference, "k--", lw=1, label="cold start per frame (reference)")
     axes[0].set_ylabel("PSNR (dB)")
     axes[0].grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="lower right")
+    # the reference runs along the top; warm starts fall from frame 0's cold start: legend between
+    axes[0].legend(fontsize=7, loc="upper right", bbox_to_anchor=(1.0, 0.9))
     if flicker:
         for (label, y), c in zip(flicker.items(), colors):
             axes[1].plot(frames[1:], y, "o-", ms=3, color=c, label=label)
         axes[1].set_ylabel("flicker at mask swap\n(mean |ΔR|/β)")
         axes[1].grid(alpha=0.3)
     axes[-1].set_xlabel("frame")
-    top = axes[0].secondary_xaxis("top", functions=(
-        lambda f: np.interp(f, frames, head_x_cm), lambda x: np.interp(x, head_x_cm, frames)))
-    top.set_xlabel("head x (cm)", fontsize=8)
+    x = np.asarray(head_x_cm, dtype=np.float64)
+    if len(x) > 1 and x[-1] != x[0]:
+        slope = (x[-1] - x[0]) / (len(x) - 1)
+        if np.allclose(x, x[0] + slope * frames, atol=1e-6 * max(1.0, np.abs(x).max())):
+            # a linear path: an exact (extrapolating) second axis; np.interp would clamp at the ends
+            top = axes[0].secondary_xaxis("top", functions=(lambda f: x[0] + slope * np.asarray(f),
+                                                            lambda v: (np.asarray(v) - x[0]) / slope))
+            top.set_xlabel("head x (cm)", fontsize=8)
     if title:
         fig.suptitle(title, fontsize=10)
     return fig, axes
