@@ -66,6 +66,33 @@ def test_factorize_case_matches_direct_computation(small_display):
     assert x["psnr_db"] == pytest.approx(np.mean(want)) and len(x["history"]["energy"]) == 8
 
 
+def test_tracked_calibration_case_matches_the_compensated_pipeline(stack_table_cache):
+    """stack.calibration = "tracked": the tracked case factorizes with the tn model's ray gain and
+    drives the panels with the head-aimed calibration (docs/physics.md §5); off-axis this beats
+    the on-axis calibration. A conventional case ignores it; a bad value is an error."""
+    from lfsim.stack import StackParams, simulate
+    from lfsim.stack.compensation import model_ray_gain
+
+    head = [12.0, -6.0, 70.0]
+    base = {"kind": "factorize", **TINY, "viewer": {"head_cm": head}, "factorize": {**TINY["factorize"], "rank": 2}}
+    on = run_case({**base, "stack": {"model": "tn"}})
+    x = run_case({**base, "stack": {"model": "tn", "calibration": "tracked"}})
+    d = lfsim.Display.prototype().crop(48, 32)
+    eyes = viewer_eyes({"head_cm": head})
+    L = planes_views(eyes, d, [-0.03, 0.0, 0.02], seed=1)
+    r = factorize(L, eyes, d, rank=2, beta=0.25, iterations=8, seed=0, ray_gain=model_ray_gain(d, eyes, model="tn"))
+    P = simulate(r.masks, eyes, d, model="tn", params=StackParams(calibration="tracked"))
+    want = psnr_per_view(P, L, beta=0.25, weights=lfsim.tracked_weights(eyes, d))
+    np.testing.assert_allclose(x["psnr_views_db"], want, rtol=0, atol=1e-4)
+    assert x["psnr_db"] > on["psnr_db"] + 3.0
+    conv = {**base, "mode": "conventional", "conventional": {"fov_deg": 10.0, "views": 3}}
+    a = run_case({**conv, "stack": {"model": "tn"}})
+    b = run_case({**conv, "stack": {"model": "tn", "calibration": "tracked"}})
+    assert a["psnr_views_db"] == b["psnr_views_db"]
+    with pytest.raises(ValueError, match="calibration"):
+        run_case({**base, "stack": {"model": "tn", "calibration": "viewer"}})
+
+
 def test_rank_and_fov_figures_write_consistent_outputs(tmp_path):
     ctx = RunContext(out=tmp_path, progress=False, inline=True)
     raw = {"figure": "rank", **TINY, "sweep": {"ranks": [1, 2], "configs": [{"label": "a"},

@@ -169,15 +169,31 @@ def _init_masks(kind: str, rank: int, display, eyes, beta: float):
     return Masks(front=arr, rear=arr.copy(), display=display, eyes=eyes, beta=beta, method="init")
 
 
-def perceive(masks, eyes, display, model: str):
-    """Perceived views ``(N, H, W, 3)`` of ``masks`` at ``eyes`` through stack model ``model``."""
+def perceive(masks, eyes, display, model: str, params=None):
+    """Perceived views ``(N, H, W, 3)`` of ``masks`` at ``eyes`` through stack model ``model``
+    (``params``: :class:`lfsim.stack.StackParams`, default the prototype's)."""
     if model in (None, "", "ideal"):
         from ..factorization import reconstruct
 
         return np.asarray(reconstruct(masks, eyes, display), np.float32)
     from ..stack import simulate
 
-    return np.asarray(simulate(masks, eyes, display, model=model), np.float32)
+    return np.asarray(simulate(masks, eyes, display, model=model, params=params), np.float32)
+
+
+def _viewer_compensation(case: dict, model: str, eyes, display):
+    """``stack.calibration = "tracked"`` for a tracked case: (ray gain for the factorization, stack
+    params that drive the panels with a calibration aimed at the tracked head); docs/physics.md §5.
+    A conventional display does not know where its viewer is and keeps the on-axis calibration."""
+    cal = case.get("stack", {}).get("calibration", "on-axis")
+    if cal not in ("on-axis", "tracked"):
+        raise ValueError(f"[stack] calibration: {cal!r} is not one of 'on-axis', 'tracked'")
+    if cal == "on-axis" or case.get("mode", "tracked") != "tracked" or model in (None, "", "ideal"):
+        return None, None
+    from ..stack import StackParams
+    from ..stack.compensation import model_ray_gain
+
+    return model_ray_gain(display, eyes, model=model), StackParams(calibration="tracked")
 
 
 def score(perceived, target, eyes, display, beta: float) -> list[float]:
@@ -254,14 +270,15 @@ def factorize_case(case: dict) -> dict:
         factorize(targets, eyes, display, rank=rank, beta=beta, iterations=2, method=fact.get("method", "exact"),
                   init=init, seed=int(fact.get("seed", 0)))
         t_compile = time.perf_counter() - t0
+    gain, params = _viewer_compensation(case, model, eyes, display)
     t0 = time.perf_counter()
     res = factorize(targets, eyes, display, rank=rank, beta=beta, iterations=int(fact.get("iterations", 50)),
-                    method=fact.get("method", "exact"), init=init, seed=int(fact.get("seed", 0)))
+                    method=fact.get("method", "exact"), init=init, seed=int(fact.get("seed", 0)), ray_gain=gain)
     t_fact = time.perf_counter() - t0
     masks = res.masks
     ev_targets = _targets_at(ev, eyes, targets, scene, display)
     t0 = time.perf_counter()
-    perceived = perceive(masks, ev, display, model)
+    perceived = perceive(masks, ev, display, model, params)
     t_sim = time.perf_counter() - t0
     finite = bool(np.all(np.isfinite(perceived)))
     per_view = score(np.nan_to_num(perceived), ev_targets, ev, display, beta) if finite else [float("nan")] * len(ev)

@@ -104,6 +104,9 @@ _FACTORIZE = {
 }
 _STACK = {
     "model": _spec("str"),
+    # "tracked": tracked cases drive the panels with a calibration aimed at the head and
+    # factorize with the model's ray gain (lfsim.evaluation.cases._viewer_compensation)
+    "calibration": _spec("str", ("choices", ("on-axis", "tracked"))),
 }
 _CONVENTIONAL = {
     "fov_deg": _spec("float", ("min", 0.0)),
@@ -143,6 +146,7 @@ _SWEEP = {
     "positions_deg": _spec("list[float]"),
     "target_fov_deg": _spec("list[float]", ("len", 2)),
     "columns": _spec("int", ("min", 1)),
+    "v_center_deg": _spec("float"),
     "view_sets_cm": _spec("list[table]"),
     "resolution": _spec("list[int]", ("len", 2)),
 }

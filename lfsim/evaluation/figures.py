@@ -323,13 +323,15 @@ def build_patterns(exp: Experiment, ctx: RunContext) -> dict:
 
 
 # ----------------------------------------------------------------------------- Fig. 3
-def _positions_for_fov(target_h: float, target_v: float, ncols: int, nrows: int, dist: float, display, ipd: float):
-    """Head angles (deg) on a ncols × nrows grid whose eyes span ``target`` FOV (paper's measure)."""
+def _positions_for_fov(target_h: float, target_v: float, ncols: int, nrows: int, dist: float, display, ipd: float,
+                       v_center: float = 0.0):
+    """Head angles (deg) on a ncols × nrows grid whose eyes span ``target`` FOV (paper's measure);
+    the rows are centred on the vertical angle ``v_center`` (deg, + up)."""
     from ..geometry import perceived_fov_deg
     from .cases import viewer_eyes
 
     def fov_of(th, ph):
-        heads = [head_at_angle(a, dist, b) for a in (-th, th) for b in (-ph, ph)]
+        heads = [head_at_angle(a, dist, v_center + b) for a in (-th, th) for b in (-ph, ph)]
         eyes = np.concatenate([viewer_eyes({"head_cm": h, "ipd_cm": ipd}) for h in heads])
         return perceived_fov_deg(eyes, display)
 
@@ -351,7 +353,7 @@ def _positions_for_fov(target_h: float, target_v: float, ncols: int, nrows: int,
         th = solve(0, target_h, ph)
         ph = solve(1, target_v, th) if nrows > 1 else 0.0
     cols = np.linspace(-th, th, ncols) if ncols > 1 else np.zeros(1)
-    rows = np.linspace(ph, -ph, nrows) if nrows > 1 else np.zeros(1)
+    rows = v_center + (np.linspace(ph, -ph, nrows) if nrows > 1 else np.zeros(1))
     return cols, rows
 
 
@@ -368,7 +370,8 @@ def build_wide_fov(exp: Experiment, ctx: RunContext) -> dict:
     dist, ipd = viewer.get("distance_cm", 75.0), viewer.get("ipd_cm", 6.5)
     display = case_display(base)
     th, tv = sw.get("target_fov_deg", [100.0, 40.0])
-    cols, rows_deg = _positions_for_fov(th, tv, int(sw.get("columns", 5)), 3 if tv > 0 else 1, dist, display, ipd)
+    cols, rows_deg = _positions_for_fov(th, tv, int(sw.get("columns", 5)), 3 if tv > 0 else 1, dist, display, ipd,
+                                        float(sw.get("v_center_deg", 0.0)))
     heads = [[head_at_angle(a, dist, b) for a in cols] for b in rows_deg]
     tracked = [_with(base, mode="tracked", viewer={"head_cm": h}, keep=["perceived"]) for row in heads for h in row]
     conv_cfg = exp.section("conventional") or {"fov_deg": 10.0, "vfov_deg": 10.0, "views": 5, "vviews": 5}
