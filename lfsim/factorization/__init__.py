@@ -142,11 +142,11 @@ def reconstruct(masks, eyes, display: Display | None = None, *, backend: str | N
     eyes = check_eyes(eyes)
     N, T = eyes.shape[0], front.shape[0]
     group = max(1, RECONSTRUCT_RAYS // (H * W))
-    op = RayOperator(display, min(N, group), T, backend)
+    op = RayOperator(display, T, backend)
     op.upload_layers(front, rear)
     out = np.empty((N, H, W, 3), dtype=np.float32)
     for s in range(0, N, group):
         op.set_eyes(eyes[s:s + group])
-        out[s:s + group] = op.forward(None)
+        out[s:s + group] = op.forward()
     return out
 

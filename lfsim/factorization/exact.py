@@ -55,20 +55,20 @@ class RayOperator:
     Parameters
     ----------
     display : Display
-    n_views : int
-        Views N (one eye each).
     rank : int
         Sub-frames T.
     backend : {"llvm", "cuda"}, optional
+
+    The view count N is that of the eyes last set (:meth:`set_eyes`).
     """
 
-    def __init__(self, display, n_views: int, rank: int, backend: str | None = None):
+    def __init__(self, display, rank: int, backend: str | None = None):
         dr, m = _backend(backend)
         self.dr, self.m = dr, m
         self.backend = "llvm" if backend is None else backend
         self.display = display
         H, W = display.shape
-        self.T, self.N, self.H, self.W = int(rank), int(n_views), H, W
+        self.T, self.H, self.W = int(rank), H, W
         self.HW = H * W
         self.C = 3 * self.T                      # values per texel
         self.PL = next_pow2(self.C)              # layer packet
@@ -78,12 +78,16 @@ class RayOperator:
         constrained rays ``mask`` (N, H, W) bool (default: the rays that hit both layers inside
         the window)."""
         t = build_tables(eyes, self.display, inverse=False)
+        self._install(t, self._taps(t), t.mask() if mask is None else mask)
+
+    def _install(self, t, tab: dict, mask) -> None:
+        """Make tables ``t`` (device copies ``tab``) and constrained rays ``mask`` current."""
         self.N = t.N
         self.tables = t
-        self.tab = self._taps(t)
-        self.mask = np.asarray(t.mask() if mask is None else mask, dtype=bool)
+        self.tab = tab
+        self.mask = np.asarray(mask, dtype=bool)
         self.w = self._f32(self.mask)
-        self.dr.eval(self.tab, self.w)
+        self.dr.eval(tab, self.w)                 # the uploads' copies: one batch, before any use
 
     def _taps(self, t) -> dict:
         tab = {}
@@ -189,7 +193,7 @@ class RayOperator:
             out.append(dr.fma(top, gy, bot * fy))
         return out
 
-    def forward(self, front, rear=None) -> np.ndarray:
+    def forward(self, front=None, rear=None) -> np.ndarray:
         """R = (1/T) Σ_t F_t G_t for every ray on the device ``(N, H, W, 3)`` float32 (0 off W).
 
         ``front``/``rear`` are ``(T, H, W, 3)`` layers; ``forward()`` with none uses the layers
@@ -234,9 +238,9 @@ class ExactCore(RayOperator):
     use_freeze = True
 
     def __init__(self, prob: Problem, backend: str | None = None, *, history_psnr: bool = True):
-        super().__init__(prob.display, prob.N, prob.rank, backend)
+        super().__init__(prob.display, prob.rank, backend)
         self.prob = prob
-        N = self.N
+        N = prob.N
         self.PR = next_pow2(self.C + 3)          # ray packet: samples + W g² R / T
         if N * self.HW * self.PR >= 2 ** 31:
             raise ValueError(f"{N} views of {self.W}x{self.H} at rank {self.T} need {N * self.HW * self.PR * 4 / 2**30:.1f} GiB "
@@ -272,7 +276,6 @@ class ExactCore(RayOperator):
         or recorded for the new tap counts.
         """
         t = build_tables(eyes, self.display)
-        self.tables = t
         tab = self._taps(t)
         for key in ("xF", "yF", "xG", "yG"):
             idx, w = t.inv[key]
@@ -285,10 +288,7 @@ class ExactCore(RayOperator):
             _, w = t.inv["x" + L]
             extra = (w[:, :, 2:] != 0).any(axis=(0, 2)) if w.shape[2] > 2 else np.zeros(self.W, bool)
             tab["px" + L] = self._u32(np.argsort(extra, kind="stable"))
-        self.tab = tab
-        self.mask = np.asarray(mask, dtype=bool)
-        self.w = self._f32(self.mask)
-        self.dr.eval(tab, self.w)                 # the uploads' copies: one batch, before any use
+        self._install(t, tab, mask)
 
     def set_targets(self, views, beta, gain) -> None:
         """Upload βL, the weights folded into ``W g βL / T`` and the optional ray gain.
