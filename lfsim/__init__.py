@@ -27,6 +27,9 @@ _API = {
     "free_cone_width": "geometry",
     "conventional_eyes": "geometry",
     "perceived_fov_deg": "geometry",
+    "MIN_EYE_Z_SPACINGS": "geometry",
+    # console: warnings about meaningless outputs
+    "LfsimWarning": "_console",
     # masks and β convention
     "Masks": "masks",
     "beta_from_paper": "masks",

@@ -36,19 +36,45 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``lfsim`` with ``argv``; returns the exit status.
+
+    Bad input (``ValueError``, ``OSError``) exits 2 with one line ``lfsim COMMAND: error: ...``;
+    running out of memory exits 2 likewise. Any other exception is a bug in lfsim: it is reported
+    in one line too, and ``LFSIM_TRACEBACK=1`` re-raises it with its traceback.
+    """
+    import os
+
+    from ._console import install_cli_warnings
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
+    install_cli_warnings(args.command)
     try:
         return int(args._run(args) or 0)
     except (ValueError, FileNotFoundError, OSError) as exc:
-        print(f"lfsim {args.command}: error: {exc}", file=sys.stderr)
+        print(f"lfsim {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"lfsim {args.command}: error: out of memory (reduce the crop, the view count or the rank)",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"lfsim {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a bug, not bad input: one line unless asked for the traceback
+        if os.environ.get("LFSIM_TRACEBACK") == "1":
+            raise
+        print(f"lfsim {args.command}: internal error: {type(exc).__name__}: {_one_line(exc)} "
+              f"(LFSIM_TRACEBACK=1 shows the traceback)", file=sys.stderr)
+        return 3
+
+
+def _one_line(exc: BaseException) -> str:
+    """The exception's message on one line (OSErrors keep their file name)."""
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 if __name__ == "__main__":

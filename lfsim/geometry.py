@@ -35,6 +35,7 @@ __all__ = [
     "conventional_eyes",
     "perceived_fov_deg",
     "check_eyes",
+    "MIN_EYE_Z_SPACINGS",
     "DEFAULT_IPD_M",
     "DEFAULT_VIEW_DISTANCE_M",
 ]
@@ -221,7 +222,7 @@ class Display:
         -------
         dict with keys ``front_a, front_bu, front_bv, rear_a, rear_bu, rear_bv`` : (N,) float64
         """
-        eyes = check_eyes(eyes)
+        eyes = check_eyes(eyes, display=self)
         s = self.spacing_m / (2.0 * eyes[:, 2])          # (N,)
         ue, ve = self.to_pixel(eyes[:, 0], eyes[:, 1])     # (N,) eye in pixel coordinates
         return {
@@ -261,10 +262,31 @@ class Display:
 
 
 # --------------------------------------------------------------------------- eyes and viewers
-def check_eyes(eyes, *, name: str = "eyes") -> np.ndarray:
-    """Validate eye points: ``(N, 3)`` finite metres with z > 0 (in front of the display).
+#: Nearest eye distance to the display mid-plane, in layer spacings: ``z >= MIN_EYE_Z_SPACINGS·d``.
+#: There the front layer's ray-map scale ``a_F = 1 − d/(2z)`` is >= 1/2, so a view pixel spans at
+#: most two front texels per axis. Nearer eyes make the operator's adjoint runs grow as ``1/a_F``
+#: (an eye at the front panel's plane, z = d/2, hung one factorize iteration for > 900 s) and
+#: describe no viewer: the prototype's bound is z >= 3.3 cm, 1.65 cm in front of the front panel.
+MIN_EYE_Z_SPACINGS = 1.0
 
-    Returns the points as float64 ``(N, 3)``; raises ValueError naming the offending eye.
+
+def check_eyes(eyes, *, name: str = "eyes", display: "Display | None" = None) -> np.ndarray:
+    """Validate eye points: ``(N, 3)`` finite metres in front of the display.
+
+    Parameters
+    ----------
+    eyes : (N, 3) or (3,) float
+        Eye points, metres, display frame.
+    name : str
+        What the points are called in error messages (``"eyes"``, ``"tracker pose"``, a file).
+    display : Display, optional
+        With a display, eyes must also be at ``z >= MIN_EYE_Z_SPACINGS · display.spacing_m``
+        (not nearer than one layer gap to the mid-plane); without one, ``z > 0``.
+
+    Returns
+    -------
+    (N, 3) float64
+        The points; raises ValueError naming the offending eye, its value and the valid range.
     """
     e = np.asarray(eyes, dtype=np.float64)
     if e.ndim == 1 and e.shape[0] == 3:
@@ -277,6 +299,15 @@ def check_eyes(eyes, *, name: str = "eyes") -> np.ndarray:
     if bad.size:
         i = int(bad[0])
         raise ValueError(f"{name}[{i}] = {e[i].tolist()} m is at or behind the display plane (needs z > 0)")
+    if display is not None:
+        z_min = MIN_EYE_Z_SPACINGS * float(display.spacing_m)
+        bad = np.nonzero(e[:, 2] < z_min)[0]
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(
+                f"{name}[{i}] = {e[i].tolist()} m is {100 * (e[i, 2] - 0.5 * display.spacing_m):.2f} cm "
+                f"from the front layer; eyes need z >= {100 * z_min:.2f} cm (one layer gap, "
+                f"{100 * (z_min - 0.5 * display.spacing_m):.2f} cm in front of the front panel)")
     return e
 
 

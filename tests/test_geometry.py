@@ -3,6 +3,7 @@ import math
 import numpy as np
 import pytest
 
+import lfsim
 from lfsim import geometry as g
 from lfsim.geometry import Display
 
@@ -151,3 +152,16 @@ def test_eyes_from_head_yaw_and_cone_default():
     np.testing.assert_allclose(c[1:, 2], 0.75)                   # in the plane parallel to the display
     with pytest.raises(ValueError, match="behind the display"):
         g.eyes_from_head([0.0, 0.0, 0.01], 0.065, yaw_deg=90.0)
+
+
+def test_eyes_nearer_than_one_layer_gap_are_refused():
+    # prototype: d = 3.3 cm, front panel at z = 1.65 cm (DESIGN §1); the bound is z >= d
+    disp = lfsim.Display.prototype()
+    assert disp.spacing_m == pytest.approx(0.033)
+    g.check_eyes([[0.0, 0.0, 0.033]], display=disp)                 # exactly one gap: accepted
+    for z in (0.0165, 0.0329):                                       # at the front panel, just inside
+        with pytest.raises(ValueError, match=r"eyes\[0\] .* from the front layer; eyes need z >= 3.30 cm"):
+            g.check_eyes([[0.0, 0.0, z]], display=disp)
+    g.check_eyes([[0.0, 0.0, 0.0165]])                               # without a display only z > 0
+    with pytest.raises(ValueError, match="front layer"):
+        disp.layer_affine([[0.0, 0.0, 0.02]])                        # every operator goes through here

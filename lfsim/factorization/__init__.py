@@ -139,7 +139,7 @@ def reconstruct(masks, eyes, display: Display | None = None, *, backend: str | N
     H, W = display.shape
     if front.ndim != 4 or front.shape[1:] != (H, W, 3) or rear.shape != front.shape:
         raise ValueError(f"masks must be (T, {H}, {W}, 3) for a {W}x{H} display, got {front.shape} / {rear.shape}")
-    eyes = check_eyes(eyes)
+    eyes = check_eyes(eyes, display=display)
     N, T = eyes.shape[0], front.shape[0]
     group = max(1, RECONSTRUCT_RAYS // (H * W))
     op = RayOperator(display, T, backend)

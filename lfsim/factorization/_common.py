@@ -112,7 +112,7 @@ def prepare(views, eyes, display, *, rank, beta, iterations, init=None, seed=0, 
 
     if not isinstance(display, Display):
         raise ValueError(f"display must be an lfsim.Display, got {type(display).__name__}")
-    eyes = check_eyes(eyes)
+    eyes = check_eyes(eyes, display=display)
     H, W = display.shape
     if H < 2 or W < 2:
         raise ValueError(f"the display window must be at least 2x2 pixels, got {W}x{H}")

@@ -180,9 +180,9 @@ def render_views(scene, eyes, display: Display, *, spp: int | None = None, param
         Malformed scene, unknown parameter, eye at or behind the display, bad settings.
     """
     t0 = time.perf_counter()
-    eyes = check_eyes(eyes)
     if not isinstance(display, Display):
         raise ValueError(f"display must be a lfsim.Display, got {type(display).__name__}")
+    eyes = check_eyes(eyes, display=display)
     sf = load_scene_file(scene)
     merged = sf.check_params(params)
     variant = select_variant(variant)

@@ -230,7 +230,7 @@ def simulate(masks, eyes, display: Display, *, model: str = DEFAULT_RUNG, params
     """
     if model not in RUNGS:
         raise ValueError(f"unknown stack model {model!r}; choose one of {', '.join(RUNGS)}")
-    eyes = check_eyes(eyes)
+    eyes = check_eyes(eyes, display=display)
     front, rear = check_masks(masks, display)
     params = StackParams() if params is None else params
     if model == "ideal":
