@@ -114,6 +114,24 @@ def test_perceived_fov_measure():
     assert h2 > 100
 
 
+def test_perceived_fov_vertical_by_hand():
+    # prototype panel: 1080 px × 0.311 mm = 33.588 cm tall, so the half height is 16.794 cm
+    d = Display.prototype()
+    half_h = 1080 * 0.000311 / 2
+    _, v = g.perceived_fov_deg([[0, 0, 0.75]], d)
+    assert v == pytest.approx(2 * math.degrees(math.atan(half_h / 0.75)), abs=1e-9)
+    # eyes above and below (y = ±20 cm at 60 cm): the most oblique rays reach the far edges
+    h, v = g.perceived_fov_deg([[0.1, 0.2, 0.6], [0.1, -0.2, 0.6]], d)
+    assert v == pytest.approx(2 * math.degrees(math.atan((0.2 + half_h) / 0.6)), abs=1e-9)
+    # horizontal from the horizontal edges only: both eyes at x = 10 cm, half width 29.856 cm
+    half_w = 1920 * 0.000311 / 2
+    expect_h = math.degrees(math.atan((0.1 + half_w) / 0.6) - math.atan((0.1 - half_w) / 0.6))
+    assert h == pytest.approx(expect_h, abs=1e-9)
+    # moving the eyes sideways leaves the vertical FOV alone
+    _, v_side = g.perceived_fov_deg([[0.5, 0.2, 0.6], [0.5, -0.2, 0.6]], d)
+    assert v_side == pytest.approx(v, abs=1e-9)
+
+
 def test_display_dict_round_trip_and_errors():
     d = Display.prototype().crop(100, 60, offset=(3, 4))
     assert Display.from_dict(d.to_dict()) == d
