@@ -1,6 +1,10 @@
 """Atomic file writes: write to a temporary file in the same folder, then rename.
 
 An interrupted write leaves the previous file untouched (``os.replace`` is atomic on POSIX).
+A process killed mid-write (SIGKILL, power loss) cannot remove its temporary file
+(``.<name>.tmp-XXXX<suffix>``); the stores that own a folder (the render cache, the sweep store)
+remove such leftovers when they start, once they are older than :data:`STALE_TEMP_AGE_S`, so a
+concurrent writer's live temporary file is never touched (:func:`remove_stale_temps`).
 """
 
 from __future__ import annotations
@@ -9,9 +13,17 @@ import contextlib
 import json
 import os
 import tempfile
+import time
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_json", "cache_root"]
+__all__ = ["atomic_path", "atomic_write_text", "atomic_write_json", "cache_root", "STALE_TEMP_AGE_S",
+           "is_temp_name", "temp_files", "remove_stale_temps"]
+
+#: Age (seconds since last modification) after which an :func:`atomic_path` temporary file is
+#: a leftover of a killed writer: a live writer fills its temporary file within seconds.
+STALE_TEMP_AGE_S = 3600.0
+
+_TEMP_MARK = ".tmp-"
 
 
 @contextlib.contextmanager
@@ -24,7 +36,7 @@ def atomic_path(path, suffix: str | None = None):
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.tmp-", suffix=path.suffix if suffix is None else suffix,
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{_TEMP_MARK}", suffix=path.suffix if suffix is None else suffix,
                                dir=path.parent)
     os.close(fd)
     umask = os.umask(0)
@@ -58,3 +70,45 @@ def cache_root() -> Path:
     """
     env = os.environ.get("LFSIM_CACHE")
     return Path(env).expanduser() if env else Path.home() / ".cache" / "lfsim"
+
+
+def is_temp_name(name: str) -> bool:
+    """True for a file name made by :func:`atomic_path` (``.<name>.tmp-XXXX<suffix>``)."""
+    return name.startswith(".") and _TEMP_MARK in name
+
+
+def temp_files(folder, pattern: str = "*") -> list[Path]:
+    """The :func:`atomic_path` temporary files among ``folder.glob(pattern)`` (sorted)."""
+    folder = Path(folder)
+    try:
+        return sorted(p for p in folder.glob(pattern) if is_temp_name(p.name) and p.is_file())
+    except OSError:           # unreadable folder: nothing to report
+        return []
+
+
+def remove_stale_temps(folder, pattern: str = "*", *, max_age_s: float = STALE_TEMP_AGE_S,
+                       now: float | None = None) -> list[Path]:
+    """Remove temporary files of killed writers from ``folder``; return the removed paths.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Folder to clean (missing: nothing to do).
+    pattern : str
+        Glob below ``folder`` selecting candidate files (``"*"``; ``"??/*"`` for the render cache).
+    max_age_s : float
+        Only temporary files last modified more than this many seconds before ``now`` go; a
+        younger one may belong to a writer that is still running.
+    now : float, optional
+        Current time (seconds since the epoch, as :func:`time.time`); for tests.
+    """
+    now = time.time() if now is None else float(now)
+    removed = []
+    for p in temp_files(folder, pattern):
+        try:
+            if now - p.stat().st_mtime > max_age_s:
+                p.unlink()
+                removed.append(p)
+        except OSError:       # gone meanwhile, or a read-only folder: leave it
+            continue
+    return removed

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lfsim import LfsimWarning
 from lfsim.evaluation.sweep import CaseStore, SweepError, case_key, json_clean, json_restore, run_sweep
 
 
@@ -73,8 +74,9 @@ def test_sweep_resume_recomputes_only_missing_case(tmp_path, inline):
     # A corrupted (truncated) file counts as missing and is replaced; an unrelated case is added.
     p3 = store.json_path(case_key(cases[3]))
     p3.write_text(p3.read_text()[:20])
-    res3 = run_sweep(cases + [{"x": 5, "calls": str(calls), "arrays": False}], _square, store=store,
-                     progress=False, inline=inline)
+    with pytest.warns(LfsimWarning, match=rf"damaged result {p3}.*not JSON"):
+        res3 = run_sweep(cases + [{"x": 5, "calls": str(calls), "arrays": False}], _square, store=store,
+                         progress=False, inline=inline)
     assert [r["y"] for r in res3] == [0, 1, 4, 9, 25]
     assert _calls(calls, 3) == 2 and _calls(calls, 0) == 1
     json.loads(p3.read_text())
@@ -97,4 +99,6 @@ def test_store_rejects_record_of_other_case(tmp_path):
     store.save(a, {"y": 1})
     # A file renamed onto another case's key must not be taken as that case's result.
     store.json_path(case_key(a)).rename(store.json_path(case_key(b)))
-    assert store.load(b) is None
+    with pytest.warns(LfsimWarning, match="record of another case"):
+        assert store.load(b) is None
+    assert not store.json_path(case_key(b)).exists()

@@ -207,7 +207,7 @@ def test_cache_corrupt_entry_is_a_miss_and_removed(tmp_path):
     key = cache_key({"y": 2})
     cache.path(key).parent.mkdir(parents=True)
     cache.path(key).write_bytes(b"not an npz")
-    with pytest.warns(RuntimeWarning, match="unreadable"):
+    with pytest.warns(lfsim.LfsimWarning, match="damaged entry .*not an npz"):
         assert cache.get(key) is None
     assert not cache.path(key).exists()
     cache.put(key, np.zeros((2, 2, 3), np.float32), {})

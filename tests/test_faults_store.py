@@ -1,0 +1,392 @@
+"""Fault cases of issue 14 for the render cache and the sweep store.
+
+Tampered, poisoned, unwritable and half-written stores: every case either behaves correctly (the
+damaged entry is reported with its path, removed and recomputed; an unwritable cache only costs
+the caching) or fails with one clear line. Processes are killed with a real SIGKILL; ages of
+temporary files are simulated with ``os.utime``, never waited for.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import re
+import select
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lfsim
+from lfsim import LfsimWarning
+from lfsim._files import STALE_TEMP_AGE_S, atomic_path
+from lfsim.evaluation.sweep import CaseStore, case_key, run_sweep
+from lfsim.render import RenderCache, cache_key, render_views
+
+REPO = Path(lfsim.__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def tiny():
+    return lfsim.Display.prototype().crop(32, 24)
+
+
+def _rewrite_npz(path, **changes):
+    """Rewrite an entry's members, replacing ``changes`` and keeping everything else as stored."""
+    with np.load(path) as z:
+        members = {k: z[k] for k in z.files}
+    members.update(changes)
+    with open(path, "wb") as fh:
+        np.savez(fh, **members)
+
+
+def _lfsim(args, cache, timeout=120):
+    env = {**os.environ, "PYTHONPATH": str(REPO), "LFSIM_CACHE": str(cache), "LFSIM_PROGRESS": "0"}
+    env.pop("LFSIM_TRACEBACK", None)
+    return subprocess.run([sys.executable, "-m", "lfsim", *args], env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def _age(path, seconds):
+    """Make ``path`` look last modified ``seconds`` ago (a simulated clock, no waiting)."""
+    t = time.time() - seconds
+    os.utime(path, (t, t))
+
+
+# ============================================================================ 1. cache integrity
+def test_cache_planted_pixels_are_reported_removed_and_rerendered(variant, tiny, tmp_path):
+    """A well-formed entry whose pixels were replaced is not returned as the render."""
+    eyes = lfsim.eyes_from_head([0.0, 0.0, 0.75])
+    cache = RenderCache(tmp_path / "cache")
+    v1, i1 = render_views("plane", eyes, tiny, spp=4, cache=cache, variant=variant, return_info=True)
+    entry = cache.path(i1.views[0]["key"])
+    with np.load(entry) as z:
+        planted = np.full_like(z["image"], 7.0)
+    _rewrite_npz(entry, image=planted)                 # record, key and checksum kept as stored
+    with pytest.warns(LfsimWarning, match=rf"damaged entry {re.escape(str(entry))} \(checksum mismatch"):
+        v2, i2 = render_views("plane", eyes, tiny, spp=4, cache=cache, variant=variant, return_info=True)
+    assert [v["cached"] for v in i2.views] == [False, True]
+    np.testing.assert_array_equal(v2, v1)              # the same seed stream: the same render
+    assert not np.any(v2 == 7.0)
+    got, _ = cache.get(i1.views[0]["key"])             # the replacement entry verifies
+    np.testing.assert_array_equal(got, v1[0])
+
+
+def test_cache_modified_record_or_shape_is_a_damaged_entry(tmp_path):
+    cache = RenderCache(tmp_path)
+    key = cache_key({"case": "record"})
+    img = np.arange(2 * 3 * 3, dtype=np.float32).reshape(2, 3, 3)
+    for change in ({"record": np.array(json.dumps({"spp": 4096}))},      # a record edited by hand
+                   {"image": img.reshape(3, 2, 3)},                       # same bytes, other shape
+                   {"key": np.array(cache_key({"case": "other"}))}):      # another entry's key
+        cache.put(key, img, {"spp": 4})
+        _rewrite_npz(cache.path(key), **change)
+        with pytest.warns(LfsimWarning, match=re.escape(str(cache.path(key)))):
+            assert cache.get(key) is None
+        assert not cache.path(key).exists()
+    cache.put(key, img, {"spp": 4})
+    got, rec = cache.get(key)
+    np.testing.assert_array_equal(got, img)
+    assert rec == {"spp": 4}
+
+
+def test_cache_entry_without_checksum_is_stale_not_an_error(tmp_path):
+    """An entry of the previous format (no checksum) is recomputed quietly, never a crash."""
+    cache = RenderCache(tmp_path)
+    key = cache_key({"case": "old"})
+    cache.path(key).parent.mkdir(parents=True)
+    with open(cache.path(key), "wb") as fh:       # exactly what the previous put() wrote
+        np.savez(fh, image=np.ones((2, 2, 3), np.float32), record=np.array("{}"), key=np.array(key))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert cache.get(key) is None
+    assert not cache.path(key).exists()
+
+
+# ============================================================================ 2. poisoned entries
+def _poison(kind, p: Path):
+    p.parent.mkdir(parents=True, exist_ok=True)
+    if kind == "garbage":
+        p.write_bytes(b"\x00garbage, not an npz archive" * 10)
+    elif kind == "npy":                               # a plain .npy, not an archive
+        np.save(p.with_suffix(".tmpnpy.npy"), np.zeros(10))
+        p.with_suffix(".tmpnpy.npy").rename(p)
+    elif kind == "truncated":
+        RenderCache(p.parents[2]).put(p.stem, np.ones((8, 8, 3), np.float32), {"spp": 1})
+        data = p.read_bytes()
+        p.write_bytes(data[: len(data) // 2])
+    elif kind == "bomb":                              # a small file that inflates to 12 MB
+        with open(p, "wb") as fh:
+            np.savez_compressed(fh, image=np.zeros((1024, 1024, 3), np.float32), record=np.array("{}"),
+                                key=np.array(p.stem), sha256=np.array("0" * 64))
+    elif kind == "directory":
+        (p / "inner").mkdir(parents=True)
+        (p / "inner" / "f").write_text("x")
+    elif kind == "symlink":
+        os.symlink(p.parent / "elsewhere.npz", p)
+    else:
+        raise AssertionError(kind)
+
+
+@pytest.mark.parametrize("kind", ["garbage", "npy", "truncated", "bomb", "directory", "symlink"])
+def test_cache_poisoned_entry_is_reported_removed_and_replaced(tmp_path, kind):
+    cache = RenderCache(tmp_path)
+    key = cache_key({"poison": kind})
+    p = cache.path(key)
+    _poison(kind, p)
+    with pytest.warns(LfsimWarning, match=rf"render cache: damaged entry {re.escape(str(p))} .*removed it"):
+        assert cache.get(key) is None
+    assert not os.path.lexists(p)
+    img = np.full((2, 2, 3), 0.5, np.float32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert cache.put(key, img, {"spp": 2}) == p
+    np.testing.assert_array_equal(cache.get(key)[0], img)
+
+
+def test_cache_file_in_place_of_a_subfolder_is_removed(tmp_path):
+    cache = RenderCache(tmp_path)
+    key = cache_key({"poison": "subfolder"})
+    sub = cache.path(key).parent
+    sub.parent.mkdir(parents=True)
+    sub.write_text("not a folder")
+    assert cache.get(key) is None
+    with pytest.warns(LfsimWarning, match=rf"damaged entry {re.escape(str(sub))} \(not a folder\)"):
+        assert cache.put(key, np.zeros((2, 2, 3), np.float32), {}) == cache.path(key)
+    assert cache.get(key)[0].shape == (2, 2, 3)
+
+
+def test_cli_render_with_a_poisoned_entry_warns_and_succeeds(variant, tmp_path):
+    """A directory where an entry belongs used to fail every later render (errno, no cache)."""
+    cache = tmp_path / "cache"
+    argv = ["render", "plane", "--eye-cm", "0,0,75", "--crop", "32,24", "--spp", "4", "--out",
+            str(tmp_path / "v.exr"), "--quiet"]
+    r = _lfsim(argv, cache)
+    assert r.returncode == 0, r.stderr
+    (entry,) = RenderCache(cache).entries()
+    entry.unlink()
+    (entry / "x").mkdir(parents=True)
+    r = _lfsim(argv, cache)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.strip().splitlines() == [
+        f"lfsim render: warning: render cache: damaged entry {entry} (not a regular file); "
+        f"removed it; the view is recomputed"]
+    r = _lfsim(argv, cache)
+    assert r.returncode == 0 and r.stderr == "" and "1 cached" in r.stdout
+
+
+# ============================================================================ 3. unwritable cache
+@pytest.mark.parametrize("err, words", [(errno.EROFS, "read-only file system"),
+                                        (errno.ENOSPC, "no space left on device")])
+def test_unwritable_cache_renders_with_one_warning(variant, tiny, tmp_path, monkeypatch, err, words):
+    import lfsim._files as files
+
+    cache = RenderCache(tmp_path / "cache")
+    if err == errno.EROFS:                             # the temporary file cannot be created
+        def refuse(*a, dir=None, **k):
+            raise OSError(err, os.strerror(err), str(dir))
+        monkeypatch.setattr(files.tempfile, "mkstemp", refuse)
+    else:                                              # the disk fills up during the write
+        def full(fh, **arrays):
+            fh.write(b"PK\x03\x04 part")
+            raise OSError(err, os.strerror(err))
+        monkeypatch.setattr(np, "savez", full)
+    eyes = np.array([[-0.0325, 0.0, 0.75], [0.0325, 0.0, 0.75], [0.0, 0.02, 0.7]])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        views = render_views("plane", eyes, tiny, spp=4, cache=cache, variant=variant)
+    msgs = [str(w.message) for w in caught if issubclass(w.category, LfsimWarning)]
+    assert len(msgs) == 1, msgs
+    assert msgs[0].startswith(f"render cache {cache.folder} cannot be written ({words}")
+    assert msgs[0].endswith("results are not cached")
+    monkeypatch.undo()
+    np.testing.assert_array_equal(views, render_views("plane", eyes, tiny, spp=4, cache=False, variant=variant))
+    assert cache.info()["entries"] == 0
+    assert not [p for p in (tmp_path / "cache").rglob("*") if p.is_file()]   # nothing half-written
+
+
+def test_cli_render_with_cache_under_a_file_warns_and_succeeds(variant, tmp_path):
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("a file where the cache folder would go")
+    r = _lfsim(["render", "plane", "--eye-cm", "0,0,75", "--crop", "32,24", "--spp", "4", "--out",
+                str(tmp_path / "v.exr"), "--quiet"], blocker / "lfsim")
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith(f"lfsim render: warning: render cache {blocker / 'lfsim' / 'render'} cannot be "
+                               f"written (a path component is not a folder")
+    assert lines[0].endswith("results are not cached")
+    assert (tmp_path / "v.exr").is_file() and blocker.read_text().startswith("a file")
+
+
+# ============================================================================ 4. killed writers
+_WRITER = textwrap.dedent("""
+    import sys
+    from pathlib import Path
+    from lfsim._files import atomic_path
+    with atomic_path(Path(sys.argv[1])) as tmp:
+        tmp.write_bytes(b"PK\\x03\\x04 half an entry")
+        print(tmp, flush=True)
+        sys.stdin.read()          # blocks until killed
+""")
+
+
+def _killed_writer(target: Path) -> Path:
+    """Start a writer that creates its temporary file for ``target``, SIGKILL it; the temp path."""
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(target)], env=env, stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        ready, _, _ = select.select([proc.stdout], [], [], 120)   # bounded wait for its line
+        assert ready, "writer did not start"
+        tmp = Path(proc.stdout.readline().strip())
+        assert tmp.is_file(), proc.stderr.read()
+        os.kill(proc.pid, signal.SIGKILL)
+        assert proc.wait(timeout=60) == -signal.SIGKILL
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdin.close()
+        proc.stdout.close()
+        proc.stderr.close()
+    return tmp
+
+
+def test_killed_cache_writer_leaves_a_temp_file_that_is_not_an_entry_and_is_cleaned(tmp_path):
+    root = tmp_path / "cache"
+    cache = RenderCache(root)
+    done = cache_key({"entry": 1})
+    cache.put(done, np.zeros((2, 2, 3), np.float32), {})
+    tmp = _killed_writer(cache.path(cache_key({"entry": 2})))
+    assert tmp.parent.parent == cache.folder and tmp.name.startswith(".")
+
+    r = _lfsim(["cache", "--info"], root)               # a fresh process: the temp is young, kept
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"render cache {cache.folder}: 1 entries, ")
+    assert "; 1 temporary files (" in r.stdout
+    assert tmp.is_file()
+    assert RenderCache(root).info()["entries"] == 1
+
+    _age(tmp, STALE_TEMP_AGE_S + 60)                   # an hour later: a leftover
+    young = tmp.with_name(tmp.name.replace(".tmp-", ".tmp-live"))
+    young.write_bytes(b"a write in progress")
+    r = _lfsim(["cache", "--info"], root)              # the next start removes the stale one only
+    assert r.returncode == 0, r.stderr
+    assert not tmp.exists() and young.is_file()
+    assert r.stdout.startswith(f"render cache {cache.folder}: 1 entries, ") and "1 temporary files" in r.stdout
+    assert cache.get(done) is not None
+
+
+def test_killed_store_writer_leaves_a_temp_file_that_is_not_a_record_and_is_cleaned(tmp_path):
+    store = CaseStore(tmp_path / "store")
+    store.save({"x": 1}, {"y": 1})
+    tmp = _killed_writer(store.json_path(case_key({"x": 2})))
+    assert store.keys() == [case_key({"x": 1})]        # the temp file is not a record
+    CaseStore(store.folder)
+    assert tmp.is_file()                               # young: may be a live writer's
+    _age(tmp, STALE_TEMP_AGE_S + 60)
+    CaseStore(store.folder)                            # the next start removes it
+    assert not tmp.exists()
+    assert sorted(p.name for p in store.folder.iterdir()) == [f"{case_key({'x': 1})}.json"]
+
+
+# ============================================================================ 5. sweep store integrity
+def _count(case):
+    """Case function leaving one marker file per call (so the test counts calls)."""
+    folder, x = Path(case["calls"]), case["x"]
+    (folder / f"{x}-{len(list(folder.glob(f'{x}-*')))}").write_text("called")
+    out = {"psnr_db": 30.0 + case["x"]}
+    if case.get("arrays"):
+        out["arrays"] = {"img": np.full((2, 3), case["x"], np.float32)}
+    return out
+
+
+def _calls(folder, x):
+    return len(list(Path(folder).glob(f"{x}-*")))
+
+
+@pytest.fixture
+def swept(tmp_path):
+    calls = tmp_path / "calls"
+    calls.mkdir()
+    cases = [{"x": x, "calls": str(calls), "arrays": x == 2} for x in range(3)]
+    store = CaseStore(tmp_path / "store")
+    res = run_sweep(cases, _count, store=store, progress=False, inline=True)
+    assert [r["psnr_db"] for r in res] == [30.0, 31.0, 32.0]
+    return cases, store, calls
+
+
+def _rerun(cases, store):
+    return run_sweep(cases, _count, store=CaseStore(store.folder), progress=False, inline=True)
+
+
+def test_sweep_tampered_number_is_reported_and_recomputed(swept):
+    cases, store, calls = swept
+    p = store.json_path(case_key(cases[1]))
+    others = {k: store.json_path(k).read_bytes() for k in store.keys() if k != case_key(cases[1])}
+    rec = json.loads(p.read_text())
+    rec["result"]["psnr_db"] = 99.0                    # a valid record with a planted number
+    p.write_text(json.dumps(rec, indent=2))
+    with pytest.warns(LfsimWarning, match=rf"sweep store: damaged result {re.escape(str(p))} \(checksum"):
+        res = _rerun(cases, store)
+    assert [r["psnr_db"] for r in res] == [30.0, 31.0, 32.0]
+    assert [_calls(calls, x) for x in range(3)] == [1, 2, 1]   # only the damaged case ran again
+    assert {k: store.json_path(k).read_bytes() for k in others} == others
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert [r["psnr_db"] for r in _rerun(cases, store)] == [30.0, 31.0, 32.0]
+    assert [_calls(calls, x) for x in range(3)] == [1, 2, 1]
+
+
+@pytest.mark.parametrize("damage", ["replaced", "missing"])
+def test_sweep_tampered_arrays_are_reported_and_recomputed(swept, damage):
+    cases, store, calls = swept
+    npz = store.npz_path(case_key(cases[2]))
+    if damage == "replaced":                           # a valid archive with other pixels
+        with open(npz, "wb") as fh:
+            np.savez_compressed(fh, img=np.full((2, 3), 9.0, np.float32))
+    else:
+        npz.unlink()
+    p = store.json_path(case_key(cases[2]))
+    with pytest.warns(LfsimWarning, match=rf"damaged result {re.escape(str(p))} .*{npz.name}"):
+        res = _rerun(cases, store)
+    np.testing.assert_array_equal(res[2]["arrays"]["img"], np.full((2, 3), 2, np.float32))
+    assert [_calls(calls, x) for x in range(3)] == [1, 1, 2]
+
+
+def test_sweep_record_without_checksum_is_recomputed_with_one_warning(swept):
+    cases, store, calls = swept
+    for k in store.keys():                             # records as an older lfsim wrote them
+        p = store.json_path(k)
+        rec = json.loads(p.read_text())
+        rec.pop("sha256")
+        rec.pop("arrays_sha256")
+        rec["result"]["psnr_db"] = -1.0
+        p.write_text(json.dumps(rec))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = _rerun(cases, store)
+    msgs = [str(w.message) for w in caught if issubclass(w.category, LfsimWarning)]
+    assert msgs == [f"sweep store {store.folder}: 3 stored result(s) have no checksum (written by an older "
+                    f"lfsim) and are recomputed"]
+    assert [r["psnr_db"] for r in res] == [30.0, 31.0, 32.0]
+    assert [_calls(calls, x) for x in range(3)] == [2, 2, 2]
+
+
+def test_atomic_path_temp_names_are_recognised(tmp_path):
+    from lfsim._files import is_temp_name, remove_stale_temps, temp_files
+
+    with atomic_path(tmp_path / "a.json") as tmp:
+        assert is_temp_name(tmp.name) and temp_files(tmp_path) == [tmp]
+        assert remove_stale_temps(tmp_path, now=time.time() + STALE_TEMP_AGE_S - 60) == []
+        assert remove_stale_temps(tmp_path, now=time.time() + STALE_TEMP_AGE_S + 60) == [tmp]
+        tmp.write_text("{}")                           # the writer recreates it and goes on
+    assert not is_temp_name("a.json") and not is_temp_name(".hidden") and (tmp_path / "a.json").is_file()
