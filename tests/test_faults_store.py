@@ -26,11 +26,13 @@ import pytest
 
 import lfsim
 from lfsim import LfsimWarning
-from lfsim._files import STALE_TEMP_AGE_S, atomic_path
+from lfsim._files import atomic_path
 from lfsim.evaluation.sweep import CaseStore, case_key, run_sweep
 from lfsim.render import RenderCache, cache_key, render_views
 
 REPO = Path(lfsim.__file__).resolve().parents[1]
+#: Temporary files older than an hour are leftovers (docs/formats.md); ages used in the tests.
+LEFTOVER_S, YOUNG_S = 2 * 3600.0, 5 * 60.0
 
 
 @pytest.fixture
@@ -275,9 +277,10 @@ def test_killed_cache_writer_leaves_a_temp_file_that_is_not_an_entry_and_is_clea
     assert tmp.is_file()
     assert RenderCache(root).info()["entries"] == 1
 
-    _age(tmp, STALE_TEMP_AGE_S + 60)                   # an hour later: a leftover
+    _age(tmp, LEFTOVER_S)                              # two hours later: a leftover
     young = tmp.with_name(tmp.name.replace(".tmp-", ".tmp-live"))
     young.write_bytes(b"a write in progress")
+    _age(young, YOUNG_S)
     r = _lfsim(["cache", "--info"], root)              # the next start removes the stale one only
     assert r.returncode == 0, r.stderr
     assert not tmp.exists() and young.is_file()
@@ -292,7 +295,10 @@ def test_killed_store_writer_leaves_a_temp_file_that_is_not_a_record_and_is_clea
     assert store.keys() == [case_key({"x": 1})]        # the temp file is not a record
     CaseStore(store.folder)
     assert tmp.is_file()                               # young: may be a live writer's
-    _age(tmp, STALE_TEMP_AGE_S + 60)
+    _age(tmp, YOUNG_S)
+    CaseStore(store.folder)
+    assert tmp.is_file()
+    _age(tmp, LEFTOVER_S)
     CaseStore(store.folder)                            # the next start removes it
     assert not tmp.exists()
     assert sorted(p.name for p in store.folder.iterdir()) == [f"{case_key({'x': 1})}.json"]
@@ -367,8 +373,8 @@ def test_sweep_record_without_checksum_is_recomputed_with_one_warning(swept):
     for k in store.keys():                             # records as an older lfsim wrote them
         p = store.json_path(k)
         rec = json.loads(p.read_text())
-        rec.pop("sha256")
-        rec.pop("arrays_sha256")
+        rec.pop("sha256", None)
+        rec.pop("arrays_sha256", None)
         rec["result"]["psnr_db"] = -1.0
         p.write_text(json.dumps(rec))
     with warnings.catch_warnings(record=True) as caught:
@@ -382,7 +388,7 @@ def test_sweep_record_without_checksum_is_recomputed_with_one_warning(swept):
 
 
 def test_atomic_path_temp_names_are_recognised(tmp_path):
-    from lfsim._files import is_temp_name, remove_stale_temps, temp_files
+    from lfsim._files import STALE_TEMP_AGE_S, is_temp_name, remove_stale_temps, temp_files
 
     with atomic_path(tmp_path / "a.json") as tmp:
         assert is_temp_name(tmp.name) and temp_files(tmp_path) == [tmp]
