@@ -396,3 +396,30 @@ def test_atomic_path_temp_names_are_recognised(tmp_path):
         assert remove_stale_temps(tmp_path, now=time.time() + STALE_TEMP_AGE_S + 60) == [tmp]
         tmp.write_text("{}")                           # the writer recreates it and goes on
     assert not is_temp_name("a.json") and not is_temp_name(".hidden") and (tmp_path / "a.json").is_file()
+
+
+def test_tampered_store_number_does_not_reach_a_figure_csv(tmp_path):
+    import csv
+
+    from lfsim.evaluation.config import experiment_from_dict
+    from lfsim.evaluation.figures import RunContext, run_experiment
+
+    raw = {"figure": "rank", "scene": {"source": "synthetic", "depths_cm": [-3.0, 0.0, 2.0], "seed": 1},
+           "display": {"crop": [32, 24]}, "viewer": {"head_cm": [0.0, 0.0, 75.0]},
+           "factorize": {"iterations": 4, "beta_paper": 0.5}, "sweep": {"ranks": [1, 2], "configs": [{"label": "a"}]}}
+    exp = experiment_from_dict(raw, name="rank_tamper")
+    ctx = RunContext(out=tmp_path, progress=False, inline=True)
+    run_experiment(exp, ctx)
+    csv_path = tmp_path / "rank_tamper.csv"
+    before = [float(r["psnr_db"]) for r in csv.DictReader(csv_path.open())]
+    assert len(before) == 2 and all(10.0 < v < 80.0 for v in before)
+    (p, *_) = sorted((tmp_path / "cases" / "rank_tamper").glob("*.json"))
+    rec = json.loads(p.read_text())
+    assert "psnr_db" in rec["result"]
+    rec["result"]["psnr_db"] = 99.0
+    p.write_text(json.dumps(rec))
+    with pytest.warns(LfsimWarning, match=rf"damaged result {re.escape(str(p))}"):
+        run_experiment(exp, ctx)
+    after = [float(r["psnr_db"]) for r in csv.DictReader(csv_path.open())]
+    assert 99.0 not in after
+    assert after == pytest.approx(before, rel=1e-12)
