@@ -352,6 +352,18 @@ def test_sweep_tampered_number_is_reported_and_recomputed(swept):
     assert [_calls(calls, x) for x in range(3)] == [1, 2, 1]
 
 
+@pytest.mark.parametrize("garbage", [b"\xff\xfe\x00 binary, not UTF-8", b'{"key": "trunc', b"[1, 2]"])
+def test_sweep_poisoned_record_is_reported_and_recomputed(swept, garbage):
+    cases, store, calls = swept
+    p = store.json_path(case_key(cases[0]))
+    p.write_bytes(garbage)
+    with pytest.warns(LfsimWarning, match=rf"sweep store: damaged result {re.escape(str(p))} "):
+        res = _rerun(cases, store)
+    assert [r["psnr_db"] for r in res] == [30.0, 31.0, 32.0]
+    assert [_calls(calls, x) for x in range(3)] == [2, 1, 1]
+    assert json.loads(p.read_text())["result"]["psnr_db"] == 30.0
+
+
 @pytest.mark.parametrize("damage", ["replaced", "missing"])
 def test_sweep_tampered_arrays_are_reported_and_recomputed(swept, damage):
     cases, store, calls = swept

@@ -161,12 +161,10 @@ class CaseStore:
         """
         key = case_key(case)
         p = self.json_path(key)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except FileNotFoundError:
+        if not p.exists():
             return None
         try:
-            return self._verified(key, case, p, text)
+            return self._verified(key, case, p, p.read_text(encoding="utf-8"))
         except _Damaged as exc:
             why = str(exc)
         except (OSError, ValueError, KeyError) as exc:

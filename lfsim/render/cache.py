@@ -40,7 +40,7 @@ import numpy as np
 from .._console import warn
 from .._files import STALE_TEMP_AGE_S, atomic_path, cache_root, remove_stale_temps, temp_files
 
-__all__ = ["CACHE_VERSION", "cache_root", "cache_key", "RenderCache"]
+__all__ = ["CACHE_VERSION", "cache_root", "cache_key", "payload_checksum", "RenderCache"]
 
 #: Bump when the renderer changes what a cached view would contain.
 #: 2: each view renders with its own seed stream (1: every view of a call shared one).
