@@ -2,9 +2,11 @@
 
 An interrupted write leaves the previous file untouched (``os.replace`` is atomic on POSIX).
 A process killed mid-write (SIGKILL, power loss) cannot remove its temporary file
-(``.<name>.tmp-XXXX<suffix>``); the stores that own a folder (the render cache, the sweep store)
-remove such leftovers when they start, once they are older than :data:`STALE_TEMP_AGE_S`, so a
-concurrent writer's live temporary file is never touched (:func:`remove_stale_temps`).
+(``.<name>.tmp-<pid>@<host>-XXXX<suffix>``); the stores that own a folder (the render cache, the
+sweep store) remove such leftovers when they start (:func:`remove_stale_temps`): at once when
+the writer named in the file is a process of this host that no longer runs, otherwise once the
+file is older than :data:`STALE_TEMP_AGE_S`, so a concurrent writer's live temporary file is
+never touched.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
+import socket
 import tempfile
 import time
 from pathlib import Path
@@ -24,6 +28,8 @@ __all__ = ["atomic_path", "atomic_write_text", "atomic_write_json", "cache_root"
 STALE_TEMP_AGE_S = 3600.0
 
 _TEMP_MARK = ".tmp-"
+_HOST = re.sub(r"[^A-Za-z0-9_.]", "_", socket.gethostname())[:64] or "host"
+_OWNER = re.compile(r"\.tmp-(\d+)@([A-Za-z0-9_.]+)-")
 
 
 @contextlib.contextmanager
@@ -36,7 +42,7 @@ def atomic_path(path, suffix: str | None = None):
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{_TEMP_MARK}", suffix=path.suffix if suffix is None else suffix,
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{_TEMP_MARK}{os.getpid()}@{_HOST}-", suffix=path.suffix if suffix is None else suffix,
                                dir=path.parent)
     os.close(fd)
     umask = os.umask(0)
@@ -86,9 +92,29 @@ def temp_files(folder, pattern: str = "*") -> list[Path]:
         return []
 
 
+def _writer_is_gone(name: str) -> bool:
+    """True if the temporary file ``name`` names a writer process of this host that has exited."""
+    m = _OWNER.search(name)
+    if m is None or m.group(2) != _HOST:
+        return False
+    pid = int(m.group(1))
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except (PermissionError, OverflowError):
+        return False
+    return False
+
+
 def remove_stale_temps(folder, pattern: str = "*", *, max_age_s: float = STALE_TEMP_AGE_S,
                        now: float | None = None) -> list[Path]:
     """Remove temporary files of killed writers from ``folder``; return the removed paths.
+
+    A temporary file goes when the writer its name records (pid on this host) no longer runs,
+    or, for files of other hosts and unnamed ones, when it is older than ``max_age_s``.
 
     Parameters
     ----------
@@ -97,8 +123,8 @@ def remove_stale_temps(folder, pattern: str = "*", *, max_age_s: float = STALE_T
     pattern : str
         Glob below ``folder`` selecting candidate files (``"*"``; ``"??/*"`` for the render cache).
     max_age_s : float
-        Only temporary files last modified more than this many seconds before ``now`` go; a
-        younger one may belong to a writer that is still running.
+        Age limit for temporary files whose writer cannot be checked; a younger one may belong
+        to a writer that is still running (on another host sharing the folder).
     now : float, optional
         Current time (seconds since the epoch, as :func:`time.time`); for tests.
     """
@@ -106,7 +132,7 @@ def remove_stale_temps(folder, pattern: str = "*", *, max_age_s: float = STALE_T
     removed = []
     for p in temp_files(folder, pattern):
         try:
-            if now - p.stat().st_mtime > max_age_s:
+            if _writer_is_gone(p.name) or now - p.stat().st_mtime > max_age_s:
                 p.unlink()
                 removed.append(p)
         except OSError:       # gone meanwhile, or a read-only folder: leave it

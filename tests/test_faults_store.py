@@ -26,6 +26,7 @@ import pytest
 
 import lfsim
 from lfsim import LfsimWarning
+from lfsim import _files
 from lfsim._files import atomic_path
 from lfsim.evaluation.sweep import CaseStore, case_key, run_sweep
 from lfsim.render import RenderCache, cache_key, render_views
@@ -262,29 +263,36 @@ def _killed_writer(target: Path) -> Path:
     return tmp
 
 
+def _planted_temps(folder: Path, stem: str) -> dict:
+    """Temporary files of a live writer (this process), and of another host, young and old."""
+    folder.mkdir(parents=True, exist_ok=True)
+    out = {"live": folder / f".{stem}.tmp-{os.getpid()}@{_files._HOST}-live.npz",
+           "other-young": folder / f".{stem}.tmp-1@some.other.host-young.npz",
+           "other-old": folder / f".{stem}.tmp-1@some.other.host-old.npz"}
+    for p in out.values():
+        p.write_bytes(b"a write in progress")
+    _age(out["other-young"], YOUNG_S)
+    _age(out["other-old"], LEFTOVER_S)
+    return out
+
+
 def test_killed_cache_writer_leaves_a_temp_file_that_is_not_an_entry_and_is_cleaned(tmp_path):
     root = tmp_path / "cache"
     cache = RenderCache(root)
     done = cache_key({"entry": 1})
     cache.put(done, np.zeros((2, 2, 3), np.float32), {})
     tmp = _killed_writer(cache.path(cache_key({"entry": 2})))
-    assert tmp.parent.parent == cache.folder and tmp.name.startswith(".")
+    assert tmp.parent.parent == cache.folder and tmp.name.startswith(".") and tmp.is_file()
+    info = cache.info()                                 # this process cleaned at its start, before
+    assert info["entries"] == 1 and info["temp_files"] == 1
+    others = _planted_temps(tmp.parent, "x.npz")
 
-    r = _lfsim(["cache", "--info"], root)               # a fresh process: the temp is young, kept
-    assert r.returncode == 0, r.stderr
+    r = _lfsim(["cache", "--info"], root)               # the next start: the killed writer's temp
+    assert r.returncode == 0, r.stderr                  # goes at once, a live or young one stays
+    assert not tmp.exists()
+    assert others["live"].is_file() and others["other-young"].is_file() and not others["other-old"].exists()
     assert r.stdout.startswith(f"render cache {cache.folder}: 1 entries, ")
-    assert "; 1 temporary files (" in r.stdout
-    assert tmp.is_file()
-    assert RenderCache(root).info()["entries"] == 1
-
-    _age(tmp, LEFTOVER_S)                              # two hours later: a leftover
-    young = tmp.with_name(tmp.name.replace(".tmp-", ".tmp-live"))
-    young.write_bytes(b"a write in progress")
-    _age(young, YOUNG_S)
-    r = _lfsim(["cache", "--info"], root)              # the next start removes the stale one only
-    assert r.returncode == 0, r.stderr
-    assert not tmp.exists() and young.is_file()
-    assert r.stdout.startswith(f"render cache {cache.folder}: 1 entries, ") and "1 temporary files" in r.stdout
+    assert "; 2 temporary files (" in r.stdout
     assert cache.get(done) is not None
 
 
@@ -292,15 +300,14 @@ def test_killed_store_writer_leaves_a_temp_file_that_is_not_a_record_and_is_clea
     store = CaseStore(tmp_path / "store")
     store.save({"x": 1}, {"y": 1})
     tmp = _killed_writer(store.json_path(case_key({"x": 2})))
-    assert store.keys() == [case_key({"x": 1})]        # the temp file is not a record
-    CaseStore(store.folder)
-    assert tmp.is_file()                               # young: may be a live writer's
-    _age(tmp, YOUNG_S)
-    CaseStore(store.folder)
     assert tmp.is_file()
-    _age(tmp, LEFTOVER_S)
-    CaseStore(store.folder)                            # the next start removes it
-    assert not tmp.exists()
+    assert store.keys() == [case_key({"x": 1})]        # the temp file is not a record
+    others = _planted_temps(store.folder, "y.json")
+    CaseStore(store.folder)                            # the next start removes the dead writer's
+    assert not tmp.exists() and not others["other-old"].exists()
+    assert others["live"].is_file() and others["other-young"].is_file()
+    for p in others.values():
+        p.unlink(missing_ok=True)
     assert sorted(p.name for p in store.folder.iterdir()) == [f"{case_key({'x': 1})}.json"]
 
 
