@@ -171,8 +171,8 @@ def test_cache_key_covers_scene_bytes(variant, tmp_path):
 
     src = load_scene_file("plane")
     for a in src.assets:
-        (tmp_path / a.relative_to(src.path.parent)).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / a.relative_to(src.path.parent)).write_bytes(a.read_bytes())
+        (tmp_path / a.relative_to(src.asset_root)).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / a.relative_to(src.asset_root)).write_bytes(a.read_bytes())
     (tmp_path / "plane.xml").write_bytes(src.path.read_bytes())
     d1 = load_scene_file(tmp_path / "plane.xml").digest()
     assert d1 == src.digest()

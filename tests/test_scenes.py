@@ -1,6 +1,10 @@
-"""The scenes: resolver, assets made on demand, depth offset, framing, and that they render."""
+"""The scenes: resolver, assets made on demand (in the cache, by lfsim's own builder only),
+depth offset, framing, and that they render."""
 
+import hashlib
 import shutil
+import threading
+from pathlib import Path
 
 import lfsim
 import numpy as np
@@ -15,10 +19,10 @@ VIEWER = np.array([0.0, 0.0, 0.75])
 
 
 def load(name, **params):
-    import mitsuba as mi
+    from lfsim.render.views import load_mitsuba_scene
 
     sf = load_scene_file(name)
-    return mi.load_file(str(sf.path), **sf.check_params(params))
+    return load_mitsuba_scene(sf, sf.check_params(params))
 
 
 def shape_points(shape):
@@ -58,21 +62,141 @@ def test_malformed_and_bad_defaults(tmp_path):
         load_scene_file(tmp_path / "c.xml")
     (tmp_path / "d.xml").write_text("<scene version='3.0.0'><shape type='ply'>"
                                     "<string name='filename' value='meshes/none.ply'/></shape></scene>")
-    with pytest.raises(FileNotFoundError, match="none.ply does not exist"):
+    with pytest.raises(FileNotFoundError, match=r"d.xml: referenced file 'meshes/none.ply' .* does not exist"):
         load_scene_file(tmp_path / "d.xml")
+    (tmp_path / "e.xml").write_text("<scene version='3.0.0'><shape type='ply'>"
+                                    "<string name='filename' value='$lfsim_assets/$x.ply'/></shape></scene>")
+    with pytest.raises(ValueError, match="file names with parameters"):
+        load_scene_file(tmp_path / "e.xml")
 
 
-def test_assets_are_generated_on_demand_deterministically(tmp_path):
-    """A fresh copy of scenes/ without meshes/textures renders: the resolver makes them."""
-    load_scene_file("forest")                                    # the checkout's own copies
-    for f in list(SCENES_DIR.glob("*.xml")) + [SCENES_DIR / "make_assets.py"]:
-        shutil.copy(f, tmp_path / f.name)
-    sf = load_scene_file(tmp_path / "forest.xml")
-    made = sorted(p.name for p in tmp_path.rglob("*.ply"))
-    assert made == ["forest_crowns_v2.ply", "forest_trunks_v2.ply"]    # only what the scene needs
-    for a in sf.assets:
-        assert a.read_bytes() == (SCENES_DIR / a.relative_to(tmp_path)).read_bytes()
-    assert not [p for p in tmp_path.rglob(".*tmp*")], "temporary files left behind"
+def _package_files():
+    return sorted(p.relative_to(SCENES_DIR).as_posix() for p in SCENES_DIR.rglob("*") if p.is_file()
+                  and "__pycache__" not in p.parts)
+
+
+def test_assets_are_generated_in_the_cache_deterministically(tmp_path, monkeypatch):
+    """lfsim's own scenes get their meshes/textures generated on demand into
+    <LFSIM_CACHE>/assets/<key>/, where the key is the builder's source digest: never into the
+    package (or source tree), only what the scene needs, byte-identical in two caches."""
+    from lfsim.render import assets
+
+    before = _package_files()
+    key = hashlib.sha256(Path(assets.__file__).read_bytes()).hexdigest()[:16]
+    digests = []
+    for run in ("a", "b"):
+        monkeypatch.setenv("LFSIM_CACHE", str(tmp_path / run))
+        sf = load_scene_file("forest")
+        root = tmp_path / run / "assets" / key
+        assert sf.builtin and sf.asset_root == root
+        assert sf.assets == (root / "meshes" / "forest_trunks_v2.ply", root / "meshes" / "forest_crowns_v2.ply")
+        made = sorted(p.relative_to(tmp_path / run).as_posix() for p in (tmp_path / run).rglob("*") if p.is_file())
+        assert made == [f"assets/{key}/meshes/forest_crowns_v2.ply", f"assets/{key}/meshes/forest_trunks_v2.ply"]
+        assert sf.loader_params == {"lfsim_assets": root.as_posix()}
+        digests.append(sf.digest())
+    for name in ("forest_trunks_v2.ply", "forest_crowns_v2.ply"):
+        a, b = (tmp_path / r / "assets" / key / "meshes" / name for r in "ab")
+        assert a.read_bytes() == b.read_bytes() and a.read_bytes().startswith(b"ply\n")
+    assert digests[0] == digests[1], "the scene digest depends on where the cache is"
+    assert _package_files() == before == ["README.md", "fairy.xml", "forest.xml", "glasses.xml", "plane.xml"]
+
+
+def test_a_changed_builder_builds_into_a_new_folder(tmp_path, monkeypatch):
+    from lfsim.render import assets
+
+    monkeypatch.setenv("LFSIM_CACHE", str(tmp_path))
+    first = load_scene_file("plane").assets[0]
+    monkeypatch.setattr(assets, "builder_key", lambda: "0123456789abcdef")
+    second = load_scene_file("plane").assets[0]
+    assert second == tmp_path / "assets" / "0123456789abcdef" / "textures" / "test_pattern.png"
+    assert second.is_file() and first.is_file() and first != second
+
+
+def test_assets_built_once_by_concurrent_loads(tmp_path, monkeypatch):
+    """Threads loading the same scene into an empty cache all see complete, identical files."""
+    monkeypatch.setenv("LFSIM_CACHE", str(tmp_path))
+    start, results, errors = threading.Barrier(4), [], []
+
+    def work():
+        try:
+            start.wait(timeout=30)
+            sf = load_scene_file("plane")
+            results.append(sf.assets[0].read_bytes())
+        except Exception as exc:  # noqa: BLE001
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60)
+    assert not errors and len(results) == 4
+    assert all(r == results[0] for r in results) and results[0].startswith(b"\x89PNG")
+    assert not [p for p in tmp_path.rglob("*") if ".tmp-" in p.name], "temporary files left behind"
+
+
+def test_unknown_folder_never_runs_its_asset_script(tmp_path, monkeypatch, capsys):
+    """A scene outside lfsim's scene folder with a missing asset: a one-line error naming the
+    scene file and the asset; the folder's make_assets.py is never imported or run."""
+    from lfsim.cli import main
+
+    monkeypatch.setenv("LFSIM_CACHE", str(tmp_path / "cache"))
+    folder = tmp_path / "elsewhere"
+    folder.mkdir()
+    sentinel = tmp_path / "SENTINEL"
+    (folder / "make_assets.py").write_text(
+        f"open({str(sentinel)!r}, 'w').write('ran at import')\n"
+        "ASSETS = {'textures/test_pattern.png': None, 'meshes/m.ply': None}\n"
+        f"def build(names, root=None, force=False):\n    open({str(sentinel)!r}, 'w').write('ran')\n    return []\n")
+    # one of lfsim's own scenes copied elsewhere, and a scene with a plain relative reference
+    shutil.copy(SCENES_DIR / "plane.xml", folder / "plane.xml")
+    (folder / "own.xml").write_text("<scene version='3.0.0'><shape type='ply'>"
+                                    "<string name='filename' value='meshes/m.ply'/></shape></scene>")
+    with pytest.raises(FileNotFoundError) as exc:
+        load_scene_file(folder / "plane.xml")
+    msg = str(exc.value)
+    assert "\n" not in msg and str(folder / "plane.xml") in msg and "'$lfsim_assets/textures/test_pattern.png'" in msg
+    assert not sentinel.exists()
+    rc = main(["render", str(folder / "own.xml"), "--viewer-cm", "0,0,75", "--crop", "8,6", "--spp", "2",
+               "--out", str(tmp_path / "v.exr"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith("lfsim render: error: ") and str(folder / "own.xml") in err and "meshes/m.ply" in err
+    assert not sentinel.exists(), "the scene folder's make_assets.py ran"
+    assert not (tmp_path / "v.exr").exists() and not (folder / "meshes").exists()
+
+
+def test_a_copied_scene_with_its_assets_renders_like_the_original(tmp_path, variant, monkeypatch):
+    """$lfsim_assets of a scene outside lfsim's folder is the scene's own folder."""
+    monkeypatch.setenv("LFSIM_CACHE", str(tmp_path / "cache"))
+    src = load_scene_file("plane")
+    (tmp_path / "copy" / "textures").mkdir(parents=True)
+    shutil.copy(src.path, tmp_path / "copy" / "plane.xml")
+    shutil.copy(src.assets[0], tmp_path / "copy" / "textures" / "test_pattern.png")
+    sf = load_scene_file(tmp_path / "copy" / "plane.xml")
+    assert not sf.builtin and sf.asset_root == tmp_path / "copy" and sf.digest() == src.digest()
+    d = lfsim.Display.prototype().crop(8, 6)
+    eyes = [[0.0, 0.0, 0.75]]
+    a = render_views(src, eyes, d, spp=2, cache=False, variant=variant)
+    b = render_views(sf, eyes, d, spp=2, cache=False, variant=variant)
+    np.testing.assert_array_equal(a, b)
+    assert a.mean() > 0.05                          # the texture was found (an emissive plane)
+
+
+def test_lfsim_assets_is_not_a_user_parameter():
+    sf = load_scene_file("plane")
+    assert "lfsim_assets" not in sf.defaults
+    with pytest.raises(ValueError, match="lfsim_assets is set by lfsim"):
+        sf.check_params({"lfsim_assets": "/tmp"})
+
+
+def test_unwritable_asset_cache_is_one_line_naming_the_file(tmp_path, monkeypatch):
+    (tmp_path / "file").write_text("not a folder")
+    monkeypatch.setenv("LFSIM_CACHE", str(tmp_path / "file" / "cache"))
+    with pytest.raises(OSError) as exc:
+        load_scene_file("plane")
+    msg = str(exc.value)
+    assert "\n" not in msg and "textures/test_pattern.png" in msg and "LFSIM_CACHE" in msg
 
 
 @pytest.mark.parametrize("name", SCENES)

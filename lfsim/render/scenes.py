@@ -1,12 +1,18 @@
 """Scene files: the resolver, ``<default>`` parameters, referenced assets and the content digest.
 
 Scenes are Mitsuba 3 XML files in metres in the display frame (``docs/rendering.md``). A scene
-is named either by a bare name (``"glasses"`` → ``scenes/glasses.xml`` of the lfsim checkout,
-or of ``$LFSIM_SCENES`` when set) or by a path. Its ``<default name=… value=…/>`` entries are
-the parameters a caller may set; anything else is an error. Meshes and textures are referenced
-with ``<string name="filename" value="…"/>`` relative to the scene file; the ones that
-``scenes/make_assets.py`` knows are generated on first use (atomically), so a fresh checkout
-renders without a build step.
+is named either by a bare name (``"glasses"`` → ``glasses.xml`` in lfsim's own scene folder
+:data:`SCENES_DIR`, shipped inside the package, or in ``$LFSIM_SCENES`` when set) or by a path.
+Its ``<default name=… value=…/>`` entries are the parameters a caller may set; anything else is
+an error. Meshes and textures are referenced with ``<string name="filename" value="…"/>``,
+either relative to the scene file or as ``$lfsim_assets/NAME``.
+
+``$lfsim_assets`` is the folder the scene's assets live in, which lfsim passes to Mitsuba
+(:attr:`SceneFile.loader_params`). For lfsim's own scenes it is the asset cache
+(:func:`lfsim.render.assets.asset_dir`, under ``$LFSIM_CACHE``): missing assets are generated
+there on first use by lfsim's own builder (:mod:`lfsim.render.assets`), never in the source tree
+or the installed package. For any other scene it is the scene file's folder, and a missing
+asset is an error naming the scene file and the asset: no code from a scene's folder ever runs.
 
 This module does not import Mitsuba.
 """
@@ -14,9 +20,7 @@ This module does not import Mitsuba.
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import os
-import threading
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,12 +32,16 @@ __all__ = [
     "resolve_scene",
     "load_scene_file",
     "ensure_assets",
+    "ASSET_PARAM",
 ]
 
-#: The scenes folder of this lfsim checkout (``$LFSIM_SCENES`` overrides it).
-SCENES_DIR = Path(__file__).resolve().parents[2] / "scenes"
+#: lfsim's own scenes, shipped as package data (``lfsim/scenes/*.xml``). Only scenes in this
+#: folder get their assets generated; ``$LFSIM_SCENES`` changes where bare names are looked up.
+SCENES_DIR = Path(__file__).resolve().parents[1] / "scenes"
 
-_ASSET_LOCK = threading.Lock()
+#: The scene parameter lfsim sets to the folder of a scene's assets (``$lfsim_assets/NAME``).
+ASSET_PARAM = "lfsim_assets"
+_ASSET_PREFIX = f"${ASSET_PARAM}/"
 
 
 def _scenes_dir() -> Path:
@@ -42,7 +50,7 @@ def _scenes_dir() -> Path:
 
 
 def scene_names() -> list[str]:
-    """Names of the scenes in the scenes folder (file stems of ``*.xml``)."""
+    """Names of the scenes bare names resolve to (file stems of ``*.xml`` in the scene folder)."""
     d = _scenes_dir()
     return sorted(p.stem for p in d.glob("*.xml")) if d.is_dir() else []
 
@@ -59,11 +67,31 @@ class SceneFile:
         ``<default>`` parameters and their default values, as written in the file.
     assets : tuple[Path, ...]
         Files the scene references (meshes, textures), absolute, in document order.
+    asset_names : tuple[str, ...]
+        The same files as the XML writes them (``$lfsim_assets/meshes/x.ply``, or a path
+        relative to the scene file); the digest uses these, not where the files lie.
+    asset_root : Path or None
+        The folder ``$lfsim_assets`` stands for: the asset cache for lfsim's own scenes, the
+        scene file's folder for any other; None when the file does not use ``$lfsim_assets``.
+    builtin : bool
+        Whether this is one of lfsim's own scenes (in :data:`SCENES_DIR`), whose missing assets
+        lfsim's builder generates.
     """
 
     path: Path
     defaults: dict = field(default_factory=dict)
     assets: tuple = ()
+    asset_names: tuple = ()
+    asset_root: Path | None = None
+    builtin: bool = False
+
+    @property
+    def loader_params(self) -> dict[str, str]:
+        """Parameters lfsim adds when loading the file in Mitsuba (``lfsim_assets``), else empty.
+
+        Load with ``mi.load_file(str(sf.path), **sf.check_params(params), **sf.loader_params)``.
+        """
+        return {ASSET_PARAM: self.asset_root.as_posix()} if self.asset_root is not None else {}
 
     @property
     def name(self) -> str:
@@ -79,6 +107,9 @@ class SceneFile:
             the known parameters), or a value that is not a finite number / plain string.
         """
         params = dict(params or {})
+        if ASSET_PARAM in params:
+            raise ValueError(f"{self.path}: scene parameter {ASSET_PARAM} is set by lfsim (the folder of "
+                             "the scene's meshes and textures) and cannot be given")
         unknown = sorted(set(params) - set(self.defaults))
         if unknown:
             known = ", ".join(sorted(self.defaults)) or "(none)"
@@ -102,12 +133,15 @@ class SceneFile:
         return merged
 
     def digest(self) -> str:
-        """SHA-256 over the scene file's bytes and every referenced asset's bytes (hex)."""
+        """SHA-256 over the scene file's bytes and every referenced asset's name and bytes (hex).
+
+        Assets enter by the name the XML gives them, not by where they lie, so a scene's digest
+        does not depend on the cache folder (``$LFSIM_CACHE``) or the install location.
+        """
         h = hashlib.sha256()
         h.update(self.path.read_bytes())
-        for a in self.assets:
-            h.update(b"\0" + str(a.relative_to(self.path.parent) if a.is_relative_to(self.path.parent)
-                                   else a).encode() + b"\0")
+        for name, a in zip(self.asset_names, self.assets):
+            h.update(b"\0" + name.encode() + b"\0")
             h.update(a.read_bytes())
         return h.hexdigest()
 
@@ -151,37 +185,49 @@ def resolve_scene(scene) -> Path:
     return path.resolve()
 
 
-def _generator_for(scene_dir: Path):
-    """The ``make_assets`` module next to a scene file, or None."""
-    script = scene_dir / "make_assets.py"
-    if not script.is_file():
-        return None
-    spec = importlib.util.spec_from_file_location(f"_lfsim_make_assets_{abs(hash(str(script)))}", script)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def _is_builtin(path: Path) -> bool:
+    """Whether ``path`` (resolved) is one of lfsim's own scene files."""
+    return path.parent == SCENES_DIR.resolve()
 
 
 def ensure_assets(sf: SceneFile) -> list[Path]:
-    """Generate the scene's missing assets with the ``make_assets.py`` beside it.
+    """Make sure every file the scene references exists; generate lfsim's own scenes' assets.
 
-    Returns the paths written. Raises FileNotFoundError naming the scene and the asset if an
-    asset is missing and no generator knows it.
+    For one of lfsim's own scenes (``sf.builtin``), missing ``$lfsim_assets/…`` files are built
+    by :func:`lfsim.render.assets.build` into the asset cache (atomically, thread-safe). For any
+    other scene nothing is built and nothing from the scene's folder is run.
+
+    Returns
+    -------
+    list of Path
+        The files written (empty when nothing was missing).
+
+    Raises
+    ------
+    FileNotFoundError
+        One line naming the scene file and the first missing asset (for lfsim's own scenes:
+        an asset the builder does not know).
+    OSError
+        An asset could not be written (the message names it).
     """
-    missing = [a for a in sf.assets if not a.is_file()]
+    missing = [(n, a) for n, a in zip(sf.asset_names, sf.assets) if not a.is_file()]
     if not missing:
         return []
-    with _ASSET_LOCK:
-        missing = [a for a in sf.assets if not a.is_file()]
-        gen = _generator_for(sf.path.parent) if missing else None
-        names = []
-        for a in missing:
-            rel = a.relative_to(sf.path.parent).as_posix() if a.is_relative_to(sf.path.parent) else None
-            if gen is None or rel not in getattr(gen, "ASSETS", {}):
-                raise FileNotFoundError(f"{sf.path}: referenced file {a} does not exist "
-                                        "(and scenes/make_assets.py does not make it)")
-            names.append(rel)
-        return list(gen.build(names, root=sf.path.parent)) if names else []
+    if sf.builtin:
+        from . import assets as builder
+
+        build = [n[len(_ASSET_PREFIX):] for n, _ in missing if n.startswith(_ASSET_PREFIX)]
+        unknown = [n for n, _ in missing if not n.startswith(_ASSET_PREFIX)] + \
+                  [n for n in build if n not in builder.ASSETS]
+        if unknown:
+            raise FileNotFoundError(f"{sf.path}: referenced file {unknown[0]!r} does not exist and "
+                                    f"lfsim.render.assets does not make it (it makes: {', '.join(builder.ASSETS)})")
+        return builder.build(build, root=sf.asset_root)
+    name, path = missing[0]
+    more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+    raise FileNotFoundError(f"{sf.path}: referenced file {name!r} ({path}) does not exist{more}; lfsim "
+                            f"generates assets only for its own scenes ({SCENES_DIR}), so put the file "
+                            "next to the scene")
 
 
 def load_scene_file(scene, *, make_assets: bool = True) -> SceneFile:
@@ -192,12 +238,14 @@ def load_scene_file(scene, *, make_assets: bool = True) -> SceneFile:
     scene : str or Path or SceneFile
         Scene name or path (see :func:`resolve_scene`).
     make_assets : bool
-        Generate missing meshes/textures (see :func:`ensure_assets`).
+        Check that every referenced file exists, generating the missing assets of lfsim's own
+        scenes (see :func:`ensure_assets`).
 
     Raises
     ------
     FileNotFoundError
-        Missing scene file or referenced asset.
+        Missing scene file or referenced asset (a scene outside :data:`SCENES_DIR` gets no
+        assets generated).
     ValueError
         Malformed XML (with the line), not a Mitsuba scene, or a ``<default>`` without
         name/value.
@@ -218,15 +266,29 @@ def load_scene_file(scene, *, make_assets: bool = True) -> SceneFile:
             if not name or value is None:
                 raise ValueError(f"{path}: <default> needs both name and value attributes, got {el.attrib}")
             defaults[name] = value
-        assets = []
+        builtin = _is_builtin(path)
+        if builtin:
+            from .assets import asset_dir
+
+            asset_root = asset_dir()
+        else:
+            asset_root = path.parent
+        written = []
         for el in root.iter("string"):
             if el.get("name") == "filename":
                 value = el.get("value", "")
-                if "$" in value:
-                    raise ValueError(f"{path}: file names with parameters ({value!r}) are not supported: "
-                                     "the cache needs to know every referenced file")
-                assets.append((path.parent / value).resolve())
-        sf = SceneFile(path=path, defaults=defaults, assets=tuple(dict.fromkeys(assets)))
+                rest = value[len(_ASSET_PREFIX):] if value.startswith(_ASSET_PREFIX) else value
+                if "$" in rest:
+                    raise ValueError(f"{path}: file names with parameters ({value!r}) are not supported "
+                                     f"(only a leading {_ASSET_PREFIX}): the cache needs to know every "
+                                     "referenced file")
+                written.append(value)
+        written = list(dict.fromkeys(written))
+        assets = tuple((asset_root / v[len(_ASSET_PREFIX):] if v.startswith(_ASSET_PREFIX)
+                        else path.parent / v).resolve() for v in written)
+        uses_root = any(v.startswith(_ASSET_PREFIX) for v in written)
+        sf = SceneFile(path=path, defaults=defaults, assets=assets, asset_names=tuple(written),
+                       asset_root=asset_root if uses_root else None, builtin=builtin)
     if make_assets:
         ensure_assets(sf)
     return sf

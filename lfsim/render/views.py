@@ -54,7 +54,7 @@ def load_mitsuba_scene(sf: SceneFile, params: dict[str, str]):
     import mitsuba as mi
 
     try:
-        return mi.load_file(str(sf.path), **params)
+        return mi.load_file(str(sf.path), **params, **sf.loader_params)
     except RuntimeError as exc:
         msg = str(exc).strip().splitlines()
         raise ValueError(f"{sf.path}: Mitsuba could not load the scene: {' '.join(msg[-3:])}") from None

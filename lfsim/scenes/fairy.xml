@@ -10,6 +10,8 @@
      grass z in [-0.08, +0.08], ground y = -0.15 from z = -0.25 to +1.0.
      Shapes whose id starts with env_ are the environment (may extend past the frustum); all
      other shapes lie inside the frustum of the prototype panel seen from (0, 0, 0.75).
+     Meshes and textures are referenced as $lfsim_assets/...: lfsim generates them into its
+     asset cache and passes that folder (docs/rendering.md, "Scene assets").
 -->
 <scene version="3.0.0">
     <default name="depth_offset_m" value="0.0"/>
@@ -37,7 +39,7 @@
         </transform>
         <bsdf type="diffuse">
             <texture type="bitmap" name="reflectance">
-                <string name="filename" value="textures/leaves.png"/>
+                <string name="filename" value="$lfsim_assets/textures/leaves.png"/>
                 <boolean name="raw" value="true"/>
                 <transform name="to_uv">
                     <scale x="24" y="4"/>
@@ -54,7 +56,7 @@
         </transform>
         <bsdf type="diffuse">
             <texture type="bitmap" name="reflectance">
-                <string name="filename" value="textures/leaves.png"/>
+                <string name="filename" value="$lfsim_assets/textures/leaves.png"/>
                 <boolean name="raw" value="true"/>
                 <transform name="to_uv">
                     <scale x="48" y="5"/>
@@ -64,27 +66,27 @@
     </shape>
 
     <shape type="ply" id="mushroom">
-        <string name="filename" value="meshes/fairy_mushroom.ply"/>
+        <string name="filename" value="$lfsim_assets/meshes/fairy_mushroom.ply"/>
         <transform name="to_world"><translate z="$depth_offset_m"/></transform>
         <bsdf type="diffuse"><rgb name="reflectance" value="0.70, 0.16, 0.10"/></bsdf>
     </shape>
     <shape type="ply" id="fairy_skin">
-        <string name="filename" value="meshes/fairy_skin.ply"/>
+        <string name="filename" value="$lfsim_assets/meshes/fairy_skin.ply"/>
         <transform name="to_world"><translate z="$depth_offset_m"/></transform>
         <bsdf type="diffuse"><rgb name="reflectance" value="0.80, 0.58, 0.46"/></bsdf>
     </shape>
     <shape type="ply" id="fairy_dress">
-        <string name="filename" value="meshes/fairy_dress.ply"/>
+        <string name="filename" value="$lfsim_assets/meshes/fairy_dress.ply"/>
         <transform name="to_world"><translate z="$depth_offset_m"/></transform>
         <bsdf type="diffuse"><rgb name="reflectance" value="0.55, 0.20, 0.60"/></bsdf>
     </shape>
     <shape type="ply" id="fairy_hair">
-        <string name="filename" value="meshes/fairy_hair.ply"/>
+        <string name="filename" value="$lfsim_assets/meshes/fairy_hair.ply"/>
         <transform name="to_world"><translate z="$depth_offset_m"/></transform>
         <bsdf type="diffuse"><rgb name="reflectance" value="0.85, 0.65, 0.20"/></bsdf>
     </shape>
     <shape type="ply" id="fairy_wand">
-        <string name="filename" value="meshes/fairy_wand.ply"/>
+        <string name="filename" value="$lfsim_assets/meshes/fairy_wand.ply"/>
         <transform name="to_world"><translate z="$depth_offset_m"/></transform>
         <bsdf type="diffuse"><rgb name="reflectance" value="0.75, 0.70, 0.50"/></bsdf>
     </shape>
@@ -95,12 +97,12 @@
         <emitter type="area"><rgb name="radiance" value="1.0, 0.95, 0.6"/></emitter>
     </shape>
     <shape type="ply" id="fairy_wings">
-        <string name="filename" value="meshes/fairy_wings.ply"/>
+        <string name="filename" value="$lfsim_assets/meshes/fairy_wings.ply"/>
         <transform name="to_world"><translate z="$depth_offset_m"/></transform>
         <bsdf type="twosided">
             <bsdf type="diffuse">
                 <texture type="bitmap" name="reflectance">
-                    <string name="filename" value="textures/wing.png"/>
+                    <string name="filename" value="$lfsim_assets/textures/wing.png"/>
                     <boolean name="raw" value="true"/>
                     <string name="wrap_mode" value="clamp"/>
                 </texture>
@@ -108,7 +110,7 @@
         </bsdf>
     </shape>
     <shape type="ply" id="grass">
-        <string name="filename" value="meshes/fairy_grass.ply"/>
+        <string name="filename" value="$lfsim_assets/meshes/fairy_grass.ply"/>
         <transform name="to_world"><translate z="$depth_offset_m"/></transform>
         <bsdf type="twosided">
             <bsdf type="diffuse"><rgb name="reflectance" value="0.18, 0.45, 0.08"/></bsdf>

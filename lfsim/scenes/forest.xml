@@ -12,6 +12,8 @@
      12 cm below the eyes: scene centre = depth_offset_m - 0.55 m.
      Shapes whose id starts with env_ are the environment (may extend past the frustum); the
      trees lie inside the frustum of the prototype panel seen from (0, 0, 0.75).
+     Meshes and textures are referenced as $lfsim_assets/...: lfsim generates them into its
+     asset cache and passes that folder (docs/rendering.md, "Scene assets").
 -->
 <scene version="3.0.0">
     <default name="depth_offset_m" value="0.0"/>
@@ -52,12 +54,12 @@
     </shape>
 
     <shape type="ply" id="trunks">
-        <string name="filename" value="meshes/forest_trunks_v2.ply"/>
+        <string name="filename" value="$lfsim_assets/meshes/forest_trunks_v2.ply"/>
         <transform name="to_world"><translate z="$depth_offset_m"/></transform>
         <bsdf type="diffuse"><rgb name="reflectance" value="0.30, 0.18, 0.09"/></bsdf>
     </shape>
     <shape type="ply" id="crowns">
-        <string name="filename" value="meshes/forest_crowns_v2.ply"/>
+        <string name="filename" value="$lfsim_assets/meshes/forest_crowns_v2.ply"/>
         <transform name="to_world"><translate z="$depth_offset_m"/></transform>
         <bsdf type="diffuse"><rgb name="reflectance" value="0.07, 0.30, 0.09"/></bsdf>
     </shape>

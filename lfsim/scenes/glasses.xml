@@ -11,6 +11,8 @@
      Shapes whose id starts with env_ (wall, table) are the environment: they may extend past
      the viewing frustum; all other shapes lie inside the frustum of the prototype panel seen
      from (0, 0, 0.75).
+     Meshes and textures are referenced as $lfsim_assets/...: lfsim generates them into its
+     asset cache and passes that folder (docs/rendering.md, "Scene assets").
 -->
 <scene version="3.0.0">
     <default name="depth_offset_m" value="0.0"/>
@@ -59,7 +61,7 @@
         </transform>
         <bsdf type="diffuse">
             <texture type="bitmap" name="reflectance">
-                <string name="filename" value="textures/wood.png"/>
+                <string name="filename" value="$lfsim_assets/textures/wood.png"/>
                 <boolean name="raw" value="true"/>
                 <transform name="to_uv">
                     <scale x="20" y="2"/>
@@ -70,7 +72,7 @@
 
     <!-- glassware (meshes stand on their origin; solid dielectric walls) -->
     <shape type="ply" id="wine_glass_left">
-        <string name="filename" value="meshes/wine_glass.ply"/>
+        <string name="filename" value="$lfsim_assets/meshes/wine_glass.ply"/>
         <transform name="to_world">
             <translate x="-0.14" y="-0.12" z="-0.15"/>
             <translate z="$depth_offset_m"/>
@@ -81,7 +83,7 @@
         </bsdf>
     </shape>
     <shape type="ply" id="wine_glass_right">
-        <string name="filename" value="meshes/wine_glass.ply"/>
+        <string name="filename" value="$lfsim_assets/meshes/wine_glass.ply"/>
         <transform name="to_world">
             <scale value="0.9"/>
             <translate x="0.17" y="-0.12" z="-0.10"/>
@@ -93,7 +95,7 @@
         </bsdf>
     </shape>
     <shape type="ply" id="tumbler">
-        <string name="filename" value="meshes/tumbler.ply"/>
+        <string name="filename" value="$lfsim_assets/meshes/tumbler.ply"/>
         <transform name="to_world">
             <translate x="-0.04" y="-0.12" z="-0.28"/>
             <translate z="$depth_offset_m"/>
@@ -106,7 +108,7 @@
 
     <!-- the jug: glazed ceramic, spout toward the viewer, reaching out to z = +0.076 -->
     <shape type="ply" id="jug">
-        <string name="filename" value="meshes/jug.ply"/>
+        <string name="filename" value="$lfsim_assets/meshes/jug.ply"/>
         <transform name="to_world">
             <scale value="0.8"/>
             <translate x="0.05" y="-0.12" z="-0.03"/>

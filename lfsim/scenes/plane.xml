@@ -7,6 +7,8 @@
      no sRGB decoding), top row of the PNG at the top (+y) of the plane, bilinear filtering,
      clamped at the border. Being emissive, the rendered radiance is the texture itself: an
      analytic ray-cast of the same plane (lfsim.render.raycast_textured_plane) is its reference.
+     Meshes and textures are referenced as $lfsim_assets/...: lfsim generates them into its
+     asset cache and passes that folder (docs/rendering.md, "Scene assets").
 -->
 <scene version="3.0.0">
     <default name="depth_offset_m" value="0.0"/>
@@ -26,7 +28,7 @@
         </bsdf>
         <emitter type="area">
             <texture type="bitmap" name="radiance">
-                <string name="filename" value="textures/test_pattern.png"/>
+                <string name="filename" value="$lfsim_assets/textures/test_pattern.png"/>
                 <boolean name="raw" value="true"/>
                 <string name="filter_type" value="bilinear"/>
                 <string name="wrap_mode" value="clamp"/>

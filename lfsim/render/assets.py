@@ -1,11 +1,16 @@
-"""Make the meshes (PLY) and textures (PNG) that the lfsim scenes reference.
+"""The project's asset builder: the meshes (PLY) and textures (PNG) that lfsim's own scenes use.
 
-Everything here is procedural and deterministic (fixed seeds, no downloads): running the script
-twice gives byte-identical files. The scene resolver (:func:`lfsim.render.scenes.ensure_assets`)
-calls :func:`build` for any asset a scene references that is missing, so users never run this by
-hand; run it directly to rebuild everything::
+Everything here is procedural and deterministic (fixed seeds, no downloads): building twice
+gives byte-identical files. Assets live in the cache, never in the source tree or the installed
+package: :func:`asset_dir` is ``<cache>/assets/<key>/`` (:func:`lfsim._files.cache_root`), the
+key being a digest of this module's source, so a changed builder builds into a new folder and
+nothing stale is ever used. The scene loader (:func:`lfsim.render.scenes.ensure_assets`) calls
+:func:`build` for any asset one of lfsim's own scenes (``lfsim/scenes/*.xml``) references that is
+missing, and passes the folder to Mitsuba as the scene parameter ``lfsim_assets``; no other
+scene folder's code ever runs. To build (or rebuild) everything by hand, or to see where the
+assets are::
 
-    python scenes/make_assets.py [--force] [NAME ...]
+    python -m lfsim.render.assets [--force] [--where] [NAME ...]
 
 Frame and units: metres, display frame (x right, y up, z toward the viewer, z = 0 halfway
 between the layers). Meshes are authored at their final place in the scene (the XML only adds
@@ -17,40 +22,34 @@ same folder, then rename), so concurrent or interrupted runs never leave a half-
 from __future__ import annotations
 
 import argparse
-import contextlib
+import hashlib
 import math
-import os
 import sys
-import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ASSETS", "build", "main"]
+from .._files import atomic_path, cache_root
 
-ROOT = Path(__file__).resolve().parent
+__all__ = ["ASSETS", "asset_dir", "builder_key", "build", "main"]
 
 #: The central viewer the scenes are composed for (metres) and the prototype panel half-size.
 VIEWER_Z_M = 0.75
 PANEL_HALF_M = (0.5 * 1920 * 0.0311e-2, 0.5 * 1080 * 0.0311e-2)   # (0.2986, 0.1679)
 
 
+def builder_key() -> str:
+    """16 hex digits of SHA-256 over this module's source: the version of every asset it makes."""
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
+
+
+def asset_dir() -> Path:
+    """Folder of the generated assets: ``<cache>/assets/<builder_key()>`` (``$LFSIM_CACHE`` moves it)."""
+    return cache_root() / "assets" / builder_key()
+
+
 # --------------------------------------------------------------------------- writing
-@contextlib.contextmanager
-def _atomic(path: Path):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.tmp-", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-
-
 def _write_mesh(mesh, path: Path) -> None:
     import trimesh
 
@@ -58,7 +57,7 @@ def _write_mesh(mesh, path: Path) -> None:
     mesh.merge_vertices()
     data = trimesh.exchange.ply.export_ply(mesh, encoding="binary", vertex_normal=False,
                                            include_attributes=False)
-    with _atomic(path) as tmp:
+    with atomic_path(path) as tmp:
         tmp.write_bytes(data)
 
 
@@ -74,7 +73,7 @@ def _write_mesh_uv(vertices, faces, uv, path: Path) -> None:
     vert = np.concatenate([v, t], axis=1).astype("<f4").tobytes()
     rec = np.zeros(len(f), dtype=[("n", "u1"), ("i", "<i4", (3,))])
     rec["n"], rec["i"] = 3, f
-    with _atomic(path) as tmp:
+    with atomic_path(path) as tmp:
         tmp.write_bytes(header.encode("ascii") + vert + rec.tobytes())
 
 
@@ -83,7 +82,7 @@ def _write_png(img, path: Path) -> None:
     from PIL import Image
 
     a = np.clip(np.round(np.asarray(img, dtype=np.float64) * 255.0), 0, 255).astype(np.uint8)
-    with _atomic(path) as tmp:
+    with atomic_path(path) as tmp:
         Image.fromarray(a, mode="RGB").save(tmp, format="PNG", optimize=False)
 
 
@@ -345,7 +344,7 @@ def mesh_fairy_grass():
 # --------------------------------------------------------------------------- forest scene
 #: Nearest z any tree geometry (crown included) reaches at depth offset 0, metres. The depth
 #: experiment moves the forest by up to +0.75 m toward a viewer at 0.75 m; with the front at
-#: -0.10 m the nearest tree then stays at least 10 cm in front of the viewer (scenes/README.md).
+#: -0.10 m the nearest tree then stays at least 10 cm in front of the viewer (lfsim/scenes/README.md).
 FOREST_FRONT_M = -0.10
 #: Tree positions (trunk axes) span this z range at depth offset 0, metres.
 FOREST_TREES_Z_M = (-0.90, FOREST_FRONT_M - 0.09)
@@ -392,7 +391,7 @@ def _png(fn):
     return lambda path: _write_png(fn(), path)
 
 
-#: asset path (relative to scenes/) → writer(path)
+#: asset name (as referenced after ``$lfsim_assets/`` in the scene XMLs) → writer(path)
 ASSETS = {
     "textures/test_pattern.png": _png(texture_test_pattern),
     "textures/wood.png": _png(texture_wood),
@@ -408,38 +407,76 @@ ASSETS = {
     "meshes/fairy_wings.ply": write_fairy_wings,
     "meshes/fairy_mushroom.ply": _mesh(mesh_fairy_mushroom),
     "meshes/fairy_grass.ply": _mesh(mesh_fairy_grass),
-    # _v2: the layout of 2026-12 (all trees behind z = -0.10 m); a new name, so that checkouts
-    # holding the earlier generated files do not keep rendering the old layout
+    # _v2: the layout of 2026-12 (all trees behind z = -0.10 m)
     "meshes/forest_trunks_v2.ply": _mesh(mesh_forest_trunks),
     "meshes/forest_crowns_v2.ply": _mesh(mesh_forest_crowns),
 }
 
 
-def build(names=None, *, root=ROOT, force: bool = False) -> list[Path]:
+_BUILD_LOCK = threading.Lock()
+
+
+def build(names=None, *, root=None, force: bool = False) -> list[Path]:
     """Write the named assets (default: all) under ``root``; skip existing ones unless ``force``.
 
-    Returns the paths written. Unknown names raise ValueError listing the known ones.
+    Parameters
+    ----------
+    names : iterable of str, optional
+        Keys of :data:`ASSETS` (e.g. ``"meshes/fairy_hair.ply"``); all when None.
+    root : str or Path, optional
+        Folder to write into; default :func:`asset_dir`.
+    force : bool
+        Rebuild files that already exist.
+
+    Returns
+    -------
+    list of Path
+        The files written. Each is written atomically (temporary file, then rename) under a
+        process-wide lock, so threads and processes building the same asset never see a partial
+        file.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name (listing the known ones).
+    OSError
+        When a file cannot be written (the message names it and how to move the cache).
     """
     names = list(ASSETS) if names is None else list(names)
     unknown = [n for n in names if n not in ASSETS]
     if unknown:
-        raise ValueError(f"scenes/make_assets.py: unknown asset(s) {unknown}; known: {sorted(ASSETS)}")
+        raise ValueError(f"lfsim.render.assets: unknown asset(s) {unknown}; known: {sorted(ASSETS)}")
+    root = asset_dir() if root is None else Path(root)
     written = []
-    for name in names:
-        path = Path(root) / name
-        if force or not path.exists():
-            ASSETS[name](path)
-            written.append(path)
+    with _BUILD_LOCK:
+        for name in names:
+            path = root / name
+            if force or not path.is_file():
+                try:
+                    ASSETS[name](path)
+                except OSError as exc:
+                    raise OSError(f"cannot write scene asset {path}: {exc.strerror or exc} "
+                                  "(set LFSIM_CACHE to a writable folder)") from None
+                written.append(path)
     return written
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("names", nargs="*", help="assets to build (default: all)")
+    """``python -m lfsim.render.assets [--force] [--where] [NAME ...]``: build assets, print their paths."""
+    ap = argparse.ArgumentParser(prog="python -m lfsim.render.assets", description=__doc__.splitlines()[0])
+    ap.add_argument("names", nargs="*", help=f"assets to build (default: all): {', '.join(ASSETS)}")
     ap.add_argument("--force", action="store_true", help="rebuild existing files")
+    ap.add_argument("--where", action="store_true", help="print the asset folder and exit")
     args = ap.parse_args(argv)
-    for p in build(args.names or None, force=args.force):
-        print(p.relative_to(ROOT))
+    if args.where:
+        print(asset_dir())
+        return 0
+    try:
+        for p in build(args.names or None, force=args.force):
+            print(p)
+    except (ValueError, OSError) as exc:
+        print(f"lfsim.render.assets: error: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 
