@@ -1,6 +1,6 @@
 """``lfsim figures [NAME ...] [--quick] [--scheduler ADDRESS] --out results/``.
 
-Runs the experiments in ``evaluation/*.toml`` (all, or the named ones) and writes per figure a
+Runs the experiments in ``lfsim/evaluation/experiments/*.toml`` (all, or the named ones) and writes per figure a
 PNG + SVG, a CSV of the plotted numbers and a JSON with the numbers and the exact setup. Case
 results are kept under ``<out>/cases/`` so an interrupted run resumes.
 """
@@ -13,9 +13,9 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser("figures", help="run experiments in evaluation/ and write the paper-style figures",
+    p = subparsers.add_parser("figures", help="run the experiments shipped with lfsim and write the paper-style figures",
                               description=__doc__)
-    p.add_argument("names", nargs="*", metavar="NAME", help="experiment names (evaluation/NAME.toml) or paths; default: all")
+    p.add_argument("names", nargs="*", metavar="NAME", help="experiment names (fig6a; see --list) or TOML paths; default: all")
     p.add_argument("--quick", action="store_true", help="apply each experiment's [quick] overrides (minutes on 2 cores)")
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",

@@ -1,4 +1,4 @@
-"""Experiments as data: load and validate the TOML experiment configs in ``evaluation/``.
+"""Experiments as data: load and validate the TOML experiment configs in ``lfsim/evaluation/experiments/``.
 
 An experiment file describes one figure: which figure family draws it (``figure``), the scene,
 the display window, the viewers, the factorization settings, the stack model rung and the sweep
@@ -6,7 +6,7 @@ axes. A ``[quick]`` table holds overrides (same structure, dotted keys allowed) 
 reduced version run in minutes on 2 cores: ``load_experiment(path, quick=True)`` deep-merges it
 over the rest.
 
-Example (``evaluation/fig6a.toml``)::
+Example (``lfsim/evaluation/experiments/fig6a.toml``)::
 
     figure = "rank"
     title = "PSNR vs. rank, tracked display"
@@ -57,8 +57,8 @@ __all__ = [
     "display_from_config",
 ]
 
-#: Where the experiment configs live (the repository's top-level ``evaluation/``).
-EXPERIMENTS_DIR = Path(__file__).resolve().parents[2] / "evaluation"
+#: Where the experiment configs live: ``lfsim/evaluation/experiments/``, shipped as package data.
+EXPERIMENTS_DIR = Path(__file__).resolve().parent / "experiments"
 
 
 # ----------------------------------------------------------------------------- the schema
@@ -356,7 +356,7 @@ def load_experiment(path, *, quick: bool = False) -> Experiment:
     Parameters
     ----------
     path : str or Path
-        A TOML file, or a bare name looked up as ``evaluation/<name>.toml``.
+        A TOML file, or a bare name looked up as ``<EXPERIMENTS_DIR>/<name>.toml``.
     quick : bool
         Apply the file's ``[quick]`` overrides.
 
@@ -393,17 +393,39 @@ def experiment_from_dict(raw: dict, *, name: str, source: str = "experiment", qu
     return Experiment(name=name, path=path, config=merged if quick else base, quick=quick, raw=raw)
 
 
+def _known_experiments() -> list[Path]:
+    """The experiment files shipped with lfsim; FileNotFoundError when there are none."""
+    found = sorted(EXPERIMENTS_DIR.glob("*.toml"))
+    if not found:
+        raise FileNotFoundError(f"no experiment files (*.toml) in {EXPERIMENTS_DIR}: this lfsim installation "
+                                "is incomplete (reinstall it: pip install --force-reinstall lfsim)")
+    return found
+
+
 def find_experiments(names=None) -> list[Path]:
-    """Experiment files for ``names`` (all of ``evaluation/*.toml`` when empty), sorted."""
+    """Experiment files for ``names`` (all of :data:`EXPERIMENTS_DIR` when empty), sorted.
+
+    Parameters
+    ----------
+    names : list of str, optional
+        Experiment names (``fig6a``) or paths to TOML files.
+
+    Raises
+    ------
+    FileNotFoundError
+        A name that is neither a file nor a known experiment (the message lists the known
+        ones), or no names and no experiment files at all (an incomplete installation): never
+        an empty list.
+    """
     if not names:
-        return sorted(EXPERIMENTS_DIR.glob("*.toml"))
+        return _known_experiments()
     out = []
     for n in names:
         p = Path(n)
         if not p.exists():
             p = EXPERIMENTS_DIR / f"{Path(n).stem}.toml"
         if not p.exists():
-            known = ", ".join(sorted(x.stem for x in EXPERIMENTS_DIR.glob("*.toml")))
+            known = ", ".join(x.stem for x in _known_experiments())
             raise FileNotFoundError(f"no experiment {n!r} (known: {known})")
         out.append(p)
     return out
