@@ -9,10 +9,11 @@ STAMP  := $(VENV)/.installed
 venv: $(STAMP)
 
 # Re-install only when the project metadata changed (editable install: code edits need nothing).
+# Everything: the dev tools and both optional extras (driver: moderngl/glfw, sweeps: Dask).
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -e '.[dev,driver,sweeps]'
 	@touch $(STAMP)
 
 demo: $(STAMP)
@@ -37,4 +38,4 @@ clean-cache:
 	$(PY) -m lfsim cache --clear
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build dist *.egg-info

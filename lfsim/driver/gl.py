@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._extras import require
 from .drive import DriveSet
 
 __all__ = ["PanelRenderer", "GLBackend", "HeadlessBackend", "WindowBackend", "egl_available", "LAYOUTS"]
@@ -67,6 +68,7 @@ void main() {
 def egl_available() -> tuple[bool, str]:
     """Whether a headless EGL OpenGL 3.3+ context can be created here (and why not)."""
     try:
+        require("moderngl", "driver", "the GL display driver")
         import moderngl
         ctx = moderngl.create_standalone_context(backend="egl")
     except Exception as exc:          # noqa: BLE001 - any failure means "not available"
@@ -231,6 +233,7 @@ class HeadlessBackend(GLBackend):
 
     def __init__(self, panel_size, bit_depth: int = 8, layout: str = "span", *, flip=None):
         super().__init__(panel_size, bit_depth, layout)
+        require("moderngl", "driver", "the headless GL display driver (lfsim drive --headless)")
         import moderngl
         try:
             self.ctx = moderngl.create_standalone_context(backend="egl")
@@ -306,6 +309,8 @@ class WindowBackend(GLBackend):
     def __init__(self, panel_size, bit_depth: int = 8, layout: str = "span", *, monitors=(0, 1), position=(0, 0),
                  vsync: bool = True, flip=None, title: str = "lfsim drive"):
         super().__init__(panel_size, bit_depth, layout)
+        require("glfw", "driver", "the window display driver (lfsim drive)")
+        require("moderngl", "driver", "the window display driver (lfsim drive)")
         import glfw
         import moderngl
         self._glfw = glfw

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._extras import require
 from .._files import atomic_path, atomic_write_json
 
 __all__ = ["case_key", "CaseStore", "run_sweep", "SweepError", "CASE_SCHEMA_VERSION", "json_clean"]
@@ -162,6 +163,7 @@ def _timed_call(fn, case):
 
 @contextlib.contextmanager
 def _client(scheduler, workers: int):
+    require("distributed", "sweeps", "running experiments on Dask")
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -249,6 +251,7 @@ def run_sweep(cases, fn, *, store: CaseStore | str | Path, scheduler: str | None
             for k, c in todo.items():
                 _finish(k, *_timed_call(fn, c))
         elif todo:
+            require("distributed", "sweeps", "running experiments on Dask (lfsim figures without --inline)")
             from distributed import as_completed
 
             with _client(scheduler, workers) as client:
