@@ -93,6 +93,17 @@ def test_missing_sweeps_extra_is_named(monkeypatch):
     assert "\n" not in str(exc.value)
 
 
+def test_figures_without_the_sweeps_extra_stops_before_any_work(tmp_path, monkeypatch, capsys):
+    from lfsim.cli import main
+
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    rc = main(["figures", "fig1", "--quick", "--no-progress", "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1, err
+    assert "pip install 'lfsim[sweeps]'" in err[0] and "--inline" in err[0]
+    assert not (tmp_path / "out").exists()
+
+
 def test_missing_driver_extra_is_one_cli_line(monkeypatch, capsys):
     from lfsim.cli import main
     from lfsim.driver.gl import egl_available

@@ -43,6 +43,10 @@ def run(args) -> int:
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     exps = [load_experiment(p, quick=args.quick) for p in paths]     # validate all before running any
+    if not args.inline:                 # fail before any work, not at the first uncached case
+        from .._extras import require
+
+        require("distributed", "sweeps", "lfsim figures (without --inline: cases run on Dask)")
     if any(_uses_render(e.config) for e in exps):
         from ..render import select_variant
 
