@@ -91,7 +91,11 @@ def test_assets_are_generated_in_the_cache_deterministically(tmp_path, monkeypat
         assert sf.builtin and sf.asset_root == root
         assert sf.assets == (root / "meshes" / "forest_trunks_v2.ply", root / "meshes" / "forest_crowns_v2.ply")
         made = sorted(p.relative_to(tmp_path / run).as_posix() for p in (tmp_path / run).rglob("*") if p.is_file())
-        assert made == [f"assets/{key}/meshes/forest_crowns_v2.ply", f"assets/{key}/meshes/forest_trunks_v2.ply"]
+        assert made == [f"assets/{key}/meshes/forest_crowns_v2.ply", f"assets/{key}/meshes/forest_crowns_v2.ply.sha256",
+                        f"assets/{key}/meshes/forest_trunks_v2.ply", f"assets/{key}/meshes/forest_trunks_v2.ply.sha256"]
+        for a in sf.assets:
+            side = a.with_name(a.name + ".sha256")
+            assert side.read_text().strip() == hashlib.sha256(a.read_bytes()).hexdigest()
         assert sf.loader_params == {"lfsim_assets": root.as_posix()}
         digests.append(sf.digest())
     for name in ("forest_trunks_v2.ply", "forest_crowns_v2.ply"):
@@ -99,6 +103,24 @@ def test_assets_are_generated_in_the_cache_deterministically(tmp_path, monkeypat
         assert a.read_bytes() == b.read_bytes() and a.read_bytes().startswith(b"ply\n")
     assert digests[0] == digests[1], "the scene digest depends on where the cache is"
     assert _package_files() == before == ["README.md", "fairy.xml", "forest.xml", "glasses.xml", "plane.xml"]
+
+
+def test_a_damaged_asset_is_reported_and_rebuilt(tmp_path, monkeypatch):
+    """An asset changed after it was built (planted or truncated) is not rendered: the load
+    warns with its path and rebuilds it to the builder's bytes."""
+    monkeypatch.setenv("LFSIM_CACHE", str(tmp_path))
+    tex = load_scene_file("plane").assets[0]
+    good = tex.read_bytes()
+    tex.write_bytes(good[: len(good) // 2])                      # truncated by someone else
+    with pytest.warns(lfsim.LfsimWarning, match=r"test_pattern.png did not match the checksum"):
+        sf = load_scene_file("plane")
+    assert sf.assets[0].read_bytes() == good
+    tex.with_name(tex.name + ".sha256").unlink()                 # interrupted before the sidecar
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_scene_file("plane")                                 # silently completed
+    assert tex.read_bytes() == good and tex.with_name(tex.name + ".sha256").is_file()
 
 
 def test_a_changed_builder_builds_into_a_new_folder(tmp_path, monkeypatch):

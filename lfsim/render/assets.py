@@ -30,9 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._files import atomic_path, cache_root
+from .._files import atomic_path, atomic_write_text, cache_root
 
-__all__ = ["ASSETS", "asset_dir", "builder_key", "build", "main"]
+__all__ = ["ASSETS", "asset_dir", "builder_key", "build", "ensure", "is_intact", "main"]
 
 #: The central viewer the scenes are composed for (metres) and the prototype panel half-size.
 VIEWER_Z_M = 0.75
@@ -416,6 +416,46 @@ ASSETS = {
 _BUILD_LOCK = threading.Lock()
 
 
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _checksum_path(path: Path) -> Path:
+    """The sidecar holding an asset's SHA-256 (``meshes/x.ply`` → ``meshes/x.ply.sha256``)."""
+    return path.with_name(path.name + ".sha256")
+
+
+def is_intact(path) -> bool:
+    """Whether a generated asset exists and matches the SHA-256 recorded when it was built.
+
+    A file without its checksum sidecar (a build interrupted between the two renames) is not
+    intact either.
+    """
+    path = Path(path)
+    side = _checksum_path(path)
+    try:
+        return side.read_text(encoding="ascii").strip() == _sha256(path)
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _write(name: str, path: Path) -> None:
+    try:
+        ASSETS[name](path)
+        atomic_write_text(_checksum_path(path), _sha256(path) + "\n")
+    except OSError as exc:
+        raise OSError(f"cannot write scene asset {path}: {exc.strerror or exc} "
+                      "(set LFSIM_CACHE to a writable folder)") from None
+
+
+def _check_names(names) -> list[str]:
+    names = list(ASSETS) if names is None else list(names)
+    unknown = [n for n in names if n not in ASSETS]
+    if unknown:
+        raise ValueError(f"lfsim.render.assets: unknown asset(s) {unknown}; known: {sorted(ASSETS)}")
+    return names
+
+
 def build(names=None, *, root=None, force: bool = False) -> list[Path]:
     """Write the named assets (default: all) under ``root``; skip existing ones unless ``force``.
 
@@ -431,9 +471,9 @@ def build(names=None, *, root=None, force: bool = False) -> list[Path]:
     Returns
     -------
     list of Path
-        The files written. Each is written atomically (temporary file, then rename) under a
-        process-wide lock, so threads and processes building the same asset never see a partial
-        file.
+        The files written. Each is written atomically (temporary file, then rename) with a
+        ``.sha256`` sidecar, under a process-wide lock, so threads and processes building the
+        same asset never see a partial file.
 
     Raises
     ------
@@ -442,23 +482,47 @@ def build(names=None, *, root=None, force: bool = False) -> list[Path]:
     OSError
         When a file cannot be written (the message names it and how to move the cache).
     """
-    names = list(ASSETS) if names is None else list(names)
-    unknown = [n for n in names if n not in ASSETS]
-    if unknown:
-        raise ValueError(f"lfsim.render.assets: unknown asset(s) {unknown}; known: {sorted(ASSETS)}")
+    names = _check_names(names)
     root = asset_dir() if root is None else Path(root)
     written = []
     with _BUILD_LOCK:
         for name in names:
             path = root / name
             if force or not path.is_file():
-                try:
-                    ASSETS[name](path)
-                except OSError as exc:
-                    raise OSError(f"cannot write scene asset {path}: {exc.strerror or exc} "
-                                  "(set LFSIM_CACHE to a writable folder)") from None
+                _write(name, path)
                 written.append(path)
     return written
+
+
+def ensure(names=None, *, root=None) -> tuple[list[Path], list[Path]]:
+    """Build the named assets that are missing or damaged; the scene loader's entry point.
+
+    Parameters
+    ----------
+    names : iterable of str, optional
+        Keys of :data:`ASSETS`; all when None.
+    root : str or Path, optional
+        Folder of the assets; default :func:`asset_dir`.
+
+    Returns
+    -------
+    (written, damaged) : (list of Path, list of Path)
+        Every file (re)built, and those among them that existed but did not match their
+        recorded SHA-256 (changed or truncated since they were built).
+    """
+    names = _check_names(names)
+    root = asset_dir() if root is None else Path(root)
+    written, damaged = [], []
+    with _BUILD_LOCK:
+        for name in names:
+            path = root / name
+            if is_intact(path):
+                continue
+            if path.is_file() and _checksum_path(path).is_file():
+                damaged.append(path)
+            _write(name, path)
+            written.append(path)
+    return written, damaged
 
 
 def main(argv=None) -> int:

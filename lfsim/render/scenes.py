@@ -25,6 +25,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .._console import warn
+
 __all__ = [
     "SceneFile",
     "SCENES_DIR",
@@ -193,8 +195,10 @@ def _is_builtin(path: Path) -> bool:
 def ensure_assets(sf: SceneFile) -> list[Path]:
     """Make sure every file the scene references exists; generate lfsim's own scenes' assets.
 
-    For one of lfsim's own scenes (``sf.builtin``), missing ``$lfsim_assets/…`` files are built
-    by :func:`lfsim.render.assets.build` into the asset cache (atomically, thread-safe). For any
+    For one of lfsim's own scenes (``sf.builtin``), ``$lfsim_assets/…`` files that are missing,
+    or that no longer match the SHA-256 recorded when they were built (an
+    :class:`~lfsim.LfsimWarning` names each such file), are built by
+    :func:`lfsim.render.assets.ensure` into the asset cache (atomically, thread-safe). For any
     other scene nothing is built and nothing from the scene's folder is run.
 
     Returns
@@ -210,19 +214,22 @@ def ensure_assets(sf: SceneFile) -> list[Path]:
     OSError
         An asset could not be written (the message names it).
     """
-    missing = [(n, a) for n, a in zip(sf.asset_names, sf.assets) if not a.is_file()]
-    if not missing:
-        return []
     if sf.builtin:
         from . import assets as builder
 
-        build = [n[len(_ASSET_PREFIX):] for n, _ in missing if n.startswith(_ASSET_PREFIX)]
-        unknown = [n for n, _ in missing if not n.startswith(_ASSET_PREFIX)] + \
-                  [n for n in build if n not in builder.ASSETS]
+        rooted = [n[len(_ASSET_PREFIX):] for n in sf.asset_names if n.startswith(_ASSET_PREFIX)]
+        unknown = [n for n, a in zip(sf.asset_names, sf.assets) if not n.startswith(_ASSET_PREFIX)
+                   and not a.is_file()] + [n for n in rooted if n not in builder.ASSETS]
         if unknown:
             raise FileNotFoundError(f"{sf.path}: referenced file {unknown[0]!r} does not exist and "
                                     f"lfsim.render.assets does not make it (it makes: {', '.join(builder.ASSETS)})")
-        return builder.build(build, root=sf.asset_root)
+        written, damaged = builder.ensure(rooted, root=sf.asset_root)
+        for path in damaged:
+            warn(f"scene asset {path} did not match the checksum recorded when it was built; rebuilt it")
+        return written
+    missing = [(n, a) for n, a in zip(sf.asset_names, sf.assets) if not a.is_file()]
+    if not missing:
+        return []
     name, path = missing[0]
     more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
     raise FileNotFoundError(f"{sf.path}: referenced file {name!r} ({path}) does not exist{more}; lfsim "
