@@ -1,6 +1,6 @@
 """Experiments as data, resumable Dask sweeps, and the figure families of ``lfsim figures``.
 
-* :mod:`.config` — load/validate the TOML experiment files in ``evaluation/`` (``[quick]`` overrides);
+* :mod:`.config` — load/validate the TOML experiment files in ``experiments/`` (``[quick]`` overrides);
 * :mod:`.sweep` — :func:`run_sweep` on ``dask.distributed`` with a per-case result store;
 * :mod:`.cases` — case functions (factorize / tracked sequence / stack-rung cost) run by workers;
 * :mod:`.figures` — figure families (config → cases → sweep → figure + CSV + JSON).
