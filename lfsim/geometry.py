@@ -384,6 +384,9 @@ def conventional_eyes(fov_deg, views, distance_m: float = DEFAULT_VIEW_DISTANCE_
         raise ValueError(f"conventional_eyes: views must be >= 1 per axis, got {(nh, nv)}")
     if not (0 <= fh < 180 and 0 <= fv < 180):
         raise ValueError(f"conventional_eyes: FOV must be in [0, 180) degrees, got {(fh, fv)}")
+    if (nh > 1 and fh == 0) or (nv > 1 and fv == 0):
+        raise ValueError(f"conventional_eyes: FOV {(fh, fv)} degrees for {(nh, nv)} views puts several views "
+                         "at one point; an axis with more than one view needs a FOV in (0, 180) degrees")
 
     def angles(f, n):
         return np.zeros(1) if n == 1 else np.radians(np.linspace(-f / 2, f / 2, n))

@@ -18,7 +18,6 @@ the views file's meta.
 from __future__ import annotations
 
 import argparse
-import sys
 
 __all__ = ["add_parser", "run", "parse_triple", "parse_crop", "parse_views", "parse_fov"]
 
@@ -115,7 +114,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--variant", default="llvm_ad_rgb", help="Mitsuba variant (default llvm_ad_rgb)")
     p.add_argument("--no-cache", action="store_true", help="do not read or write the render cache")
     p.add_argument("--out", required=True, help="output views file (.exr)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar (the bar follows each view's render passes: spp, passes, noise)")
     return p
 
 
@@ -128,8 +128,15 @@ def eyes_from_args(args):
     if args.conventional:
         if args.fov_deg is None or args.views is None:
             raise ValueError("--conventional needs --fov-deg H[,V] and --views NH[xNV]")
-        if args.distance_cm <= 0:
-            raise ValueError(f"--distance-cm must be positive, got {args.distance_cm}")
+        if not (np.isfinite(args.distance_cm) and args.distance_cm > 0):
+            raise ValueError(f"--distance-cm must be a positive number of cm, got {args.distance_cm}")
+        for axis, fov, n in zip(("horizontal", "vertical"), args.fov_deg, args.views):
+            if n > 1 and not 0 < fov < 180:
+                raise ValueError(f"--fov-deg {_fmt_pair(args.fov_deg)}: the {axis} field of view must be in "
+                                 f"(0, 180) degrees for {n} views on that axis, got {fov:g}")
+            if n == 1 and not 0 <= fov < 180:
+                raise ValueError(f"--fov-deg {_fmt_pair(args.fov_deg)}: the {axis} field of view must be in "
+                                 f"[0, 180) degrees, got {fov:g}")
         return conventional_eyes(args.fov_deg, args.views, args.distance_cm / 100.0)
     if args.viewer_cm is not None:
         eyes = eyes_from_head(np.asarray(args.viewer_cm) / 100.0, args.ipd_cm / 100.0)
@@ -138,8 +145,27 @@ def eyes_from_args(args):
     if args.cone_radius_cm < 0:
         raise ValueError(f"--cone-radius-cm must be >= 0, got {args.cone_radius_cm}")
     if args.cone_radius_cm > 0:
+        if args.cone_points < 1:
+            raise ValueError(f"--cone-points must be >= 1 (the eye included), got {args.cone_points}")
         eyes = np.concatenate([cone_points(e, args.cone_radius_cm / 100.0, args.cone_points) for e in eyes])
     return eyes
+
+
+def _fmt_pair(vals) -> str:
+    return ",".join(f"{v:g}" for v in vals)
+
+
+def check_size(args, eyes, display) -> None:
+    """Refuse (one-line ValueError naming the flags) a render that cannot fit in memory."""
+    from ..render.views import check_render_size
+
+    if args.conventional:
+        nh, nv = args.views
+        what = f"--conventional --views {nh}x{nv} ({len(eyes)} views)"
+    else:
+        what = f"{len(eyes)} views"
+    crop = f"--crop {display.width},{display.height}" if args.crop else f"the full {display.width}x{display.height} panel"
+    check_render_size(len(eyes), display, f"{what} at {crop}")
 
 
 def display_from_args(args):
@@ -162,31 +188,21 @@ def run(args) -> int:
 
     eyes = eyes_from_args(args)
     display = display_from_args(args)
+    check_size(args, eyes, display)               # before the scene is even loaded
+    for flag, value, low in (("--spp", args.spp, 2), ("--max-spp", args.max_spp, 2)):
+        if value is not None and value < low:
+            raise ValueError(f"{flag} must be an integer >= {low} (samples per pixel), got {value}")
+    if args.noise_db is not None and not (args.noise_db > 0 and args.noise_db < float("inf")):
+        raise ValueError(f"--noise-db must be a positive number of dB, got {args.noise_db}")
     sf = load_scene_file(args.scene)
     params = dict(args.set)
     sf.check_params(params)                       # fail before any rendering
     select_variant(args.variant)
 
-    bar = None
-    progress = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(eyes), unit="view", desc=f"render {sf.name}", file=sys.stderr)
-
-        def progress(done, total, rec):
-            noise = rec.get("noise_psnr_db")
-            bar.set_postfix(spp=rec["spp"], noise_db="-" if noise is None else f"{noise:.1f}",
-                            cached=rec["cached"])
-            bar.update(1)
-    try:
-        views, info = render_views(sf, eyes, display, spp=args.spp, params=params,
-                                   noise_target_db=args.noise_db, max_spp=args.max_spp,
-                                   integrator=args.integrator, max_depth=args.max_depth, seed=args.seed,
-                                   cache=not args.no_cache, progress=progress, return_info=True)
-    finally:
-        if bar is not None:
-            bar.close()
+    views, info = render_views(sf, eyes, display, spp=args.spp, params=params,
+                               noise_target_db=args.noise_db, max_spp=args.max_spp,
+                               integrator=args.integrator, max_depth=args.max_depth, seed=args.seed,
+                               cache=not args.no_cache, progress=not args.quiet, return_info=True)
     out = save_views(args.out, views, eyes, display, meta={"render": info.to_meta()})
     worst = info.noise_psnr_db
     print(f"{out}: {len(eyes)} views {display.width}x{display.height} of {sf.name} "

@@ -88,11 +88,12 @@ class _Half:
 
 
 def render_halves(render_pass, n_per_half: int, halves, *, lanes_per_spp: int, seed_base: int,
-                  pass_counter: list) -> None:
+                  pass_counter: list, on_pass=None) -> None:
     """Add ``n_per_half`` samples per pixel to each of the two halves.
 
     ``render_pass(spp, seed) -> (H, W, 3)`` renders one pass; halves get disjoint seeds
-    (``seed_base + 2·k`` for A, ``+ 2·k + 1`` for B, k counting passes).
+    (``seed_base + 2·k`` for A, ``+ 2·k + 1`` for B, k counting passes). ``on_pass()`` (no
+    arguments), if given, is called after each pass of both halves.
     """
     chunk = max(1, MAX_LANES // max(1, lanes_per_spp))
     left = n_per_half
@@ -103,10 +104,12 @@ def render_halves(render_pass, n_per_half: int, halves, *, lanes_per_spp: int, s
             half.add(render_pass(s, seed_base + 2 * k + j), s)
         pass_counter[0] += 1
         left -= s
+        if on_pass is not None:
+            on_pass()
 
 
 def render_adaptive(render_pass, settings: RenderSettings, *, pixels: int,
-                    stream: int = 0) -> tuple[np.ndarray, ViewStats]:
+                    stream: int = 0, on_pass=None) -> tuple[np.ndarray, ViewStats]:
     """Render one view to the noise target (or with the fixed spp) of ``settings``.
 
     Parameters
@@ -119,6 +122,11 @@ def render_adaptive(render_pass, settings: RenderSettings, *, pixels: int,
     stream : int
         Selects this view's seed stream (with ``settings.seed``): views with different streams
         get uncorrelated noise (:func:`lfsim.render.render_views` derives it from the eye).
+    on_pass : callable, optional
+        Progress within the view: called after every pass as ``on_pass(state)`` with ``state`` a
+        dict of ``spp`` (samples per pixel so far, both halves), ``passes`` (so far),
+        ``target_spp`` (the fixed spp, or the next adaptive round's total), ``max_spp`` and
+        ``noise_psnr_db`` (the latest estimate in dB, None before the first round ends).
 
     Returns
     -------
@@ -141,8 +149,17 @@ def render_adaptive(render_pass, settings: RenderSettings, *, pixels: int,
             img = np.where(bad, 0.0, img)
         return img
 
+    state = {"spp": 0, "passes": 0, "target_spp": 0,
+             "max_spp": settings.spp if settings.spp is not None else settings.max_spp, "noise_psnr_db": None}
+
+    def report():
+        state.update(spp=2 * halves[0].n, passes=counter[0])
+        on_pass(dict(state))
+
     def add(n):
-        render_halves(clean_pass, n, halves, lanes_per_spp=pixels, seed_base=seed_base, pass_counter=counter)
+        state["target_spp"] = 2 * (halves[0].n + n)
+        render_halves(clean_pass, n, halves, lanes_per_spp=pixels, seed_base=seed_base, pass_counter=counter,
+                      on_pass=None if on_pass is None else report)
 
     if settings.spp is not None:
         add(settings.spp // 2)
@@ -150,6 +167,7 @@ def render_adaptive(render_pass, settings: RenderSettings, *, pixels: int,
         add(max(1, settings.spp_start // 2))
         while True:
             psnr = noise_psnr_db(halves[0].mean, halves[1].mean)
+            state["noise_psnr_db"] = None if math.isinf(psnr) else psnr
             total = 2 * halves[0].n
             if psnr >= settings.noise_target_db or 2 * total > settings.max_spp:
                 break

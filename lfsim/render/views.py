@@ -13,17 +13,66 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import _console
+from .._memory import check_allocation
 from ..geometry import Display, check_eyes
 from .cache import RenderCache, cache_key
 from .camera import sensor_dict
-from .sampling import render_adaptive
+from .sampling import MAX_LANES, render_adaptive
 from .scenes import SceneFile, load_scene_file
 from .settings import RenderSettings, choose_settings
 
-__all__ = ["render_views", "RenderInfo", "DEFAULT_VARIANT", "select_variant", "load_mitsuba_scene"]
+__all__ = ["render_views", "RenderInfo", "DEFAULT_VARIANT", "select_variant", "load_mitsuba_scene",
+           "render_memory_bytes", "check_render_size"]
 
 #: Mitsuba variant used when none is chosen and none is set.
 DEFAULT_VARIANT = "llvm_ad_rgb"
+
+#: Bytes Mitsuba's LLVM wavefront holds per sample lane of one pass (ray, sampler state,
+#: intersection record and film accumulation, float32). An estimate, generous for ``direct``
+#: and ``path`` on this project's scenes, not a measurement of every integrator.
+WAVEFRONT_BYTES_PER_LANE = 256
+
+
+def render_memory_bytes(n_views: int, display: Display) -> int:
+    """Peak memory of rendering ``n_views`` views of ``display``'s window, bytes (an estimate).
+
+    The result array ``(N, H, W, 3)`` float32, plus what one view holds while it renders: the
+    two half sums, the pass image and its cleaned copy (float64, ``(H, W, 3)`` each), the
+    float32 view, and Mitsuba's wavefront of at most :data:`~lfsim.render.sampling.MAX_LANES`
+    samples (:data:`WAVEFRONT_BYTES_PER_LANE` bytes each) with its film.
+
+    Parameters
+    ----------
+    n_views : int
+        Number of views (eye points).
+    display : Display
+        The window rendered (``H × W`` pixels).
+    """
+    H, W = display.shape
+    px = H * W
+    result = int(n_views) * px * 3 * 4
+    per_view = px * 3 * 8 * 4 + px * 3 * 4 + px * 4 * 4 * 2          # halves, pass, view, film
+    wavefront = min(MAX_LANES, px) * WAVEFRONT_BYTES_PER_LANE
+    return result + per_view + wavefront
+
+
+def check_render_size(n_views: int, display: Display, what: str | None = None) -> None:
+    """Refuse (ValueError, one line) a render whose :func:`render_memory_bytes` cannot fit.
+
+    Parameters
+    ----------
+    n_views : int
+        Number of views.
+    display : Display
+        The window rendered.
+    what : str, optional
+        The request as the caller wrote it (the CLI names its flags); default
+        ``"render_views: N views of WxH px"``.
+    """
+    if what is None:
+        what = f"render_views: {int(n_views)} views of {display.width}x{display.height} px"
+    check_allocation(render_memory_bytes(n_views, display), what)
 
 
 def select_variant(variant: str | None = None) -> str:
@@ -160,8 +209,11 @@ def render_views(scene, eyes, display: Display, *, spp: int | None = None, param
         Mitsuba variant; default: the one set, else ``llvm_ad_rgb``.
     cache : bool or path or RenderCache
         Use the per-view content cache (True: ``$LFSIM_CACHE`` or ``~/.cache/lfsim``).
-    progress : callable, optional
-        Called as ``progress(done, total, view_record)`` after each view.
+    progress : bool or callable, optional
+        ``True``: a progress bar on stderr (:func:`lfsim._console.progress`, one step per view)
+        whose postfix follows the sampler within the view, pass by pass: samples per pixel so
+        far and the round's goal, passes, latest noise estimate. A callable is instead called as
+        ``progress(done, total, view_record)`` after each view. ``None``/``False``: silent.
     return_info : bool
         Also return the :class:`RenderInfo` report.
 
@@ -177,12 +229,22 @@ def render_views(scene, eyes, display: Display, *, spp: int | None = None, param
     FileNotFoundError
         Missing scene file or asset.
     ValueError
-        Malformed scene, unknown parameter, eye at or behind the display, bad settings.
+        Malformed scene, unknown parameter, eye at or behind the display or nearer than one
+        layer gap, bad settings, or a request whose memory estimate
+        (:func:`render_memory_bytes`) exceeds 80 % of the available memory.
+
+    Warns
+    -----
+    LfsimWarning
+        The scene has no emitter (every view would be black; checked before rendering), or the
+        views came out all black: such views are no useful factorization target, every PSNR
+        against them is meaningless.
     """
     t0 = time.perf_counter()
     if not isinstance(display, Display):
         raise ValueError(f"display must be a lfsim.Display, got {type(display).__name__}")
     eyes = check_eyes(eyes, display=display)
+    check_render_size(len(eyes), display)
     sf = load_scene_file(scene)
     merged = sf.check_params(params)
     variant = select_variant(variant)
@@ -190,6 +252,10 @@ def render_views(scene, eyes, display: Display, *, spp: int | None = None, param
     import mitsuba as mi
 
     mscene = load_mitsuba_scene(sf, merged)
+    unlit = len(mscene.emitters()) == 0              # area lights and environments are emitters too
+    if unlit:
+        _console.warn(f"{sf.path}: the scene has no emitter (no light, emissive shape or environment); "
+                      "every view renders black and any PSNR against these views is meaningless")
     settings = choose_settings(mscene, integrator=integrator, max_depth=max_depth, spp=spp,
                                spp_start=spp_start, max_spp=max_spp, noise_target_db=noise_target_db,
                                seed=seed)
@@ -205,9 +271,33 @@ def render_views(scene, eyes, display: Display, *, spp: int | None = None, param
         "variant": variant,
         "mitsuba": mi.__version__,
     }
-    integ = None
     H, W = display.shape
     out = np.empty((len(eyes), H, W, 3), dtype=np.float32)
+    bar = None
+    if progress is True:
+        bar = _console.progress(len(eyes), desc=f"render {sf.name}", unit="view")
+    elif not progress:
+        progress = None
+    try:
+        _render_loop(eyes, out, display, mscene, settings, base, store, info, bar,
+                     None if bar is not None else progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    if not unlit and not np.any(out):
+        _console.warn(f"{sf.path}: all {len(eyes)} views rendered black (the emitters light nothing the "
+                      "eyes see); any PSNR against these views is meaningless")
+    info.time_s = time.perf_counter() - t0
+    return (out, info) if return_info else out
+
+
+def _render_loop(eyes, out, display, mscene, settings, base, store, info, bar, callback):
+    """Render (or fetch from ``store``) each view into ``out``; report to ``bar`` or ``callback``."""
+    import mitsuba as mi
+
+    H, W = display.shape
+    n = len(eyes)
+    integ = None
     for i, eye in enumerate(eyes):
         eye_l = [float(c) for c in eye]
         key = cache_key({**base, "eye_m": eye_l})
@@ -220,18 +310,34 @@ def render_views(scene, eyes, display: Display, *, spp: int | None = None, param
                 integ = mi.load_dict(settings.integrator_dict())
             sensor = mi.load_dict(sensor_dict(eye, display))
 
-            def render_pass(n, s, sensor=sensor):
-                return mi.render(mscene, sensor=sensor, integrator=integ, spp=int(n), seed=int(s)).numpy()
+            def render_pass(spp, seed, sensor=sensor):
+                return mi.render(mscene, sensor=sensor, integrator=integ, spp=int(spp), seed=int(seed)).numpy()
+
+            on_pass = None
+            if bar is not None:
+                def on_pass(st, i=i):
+                    bar.set_postfix_str(f"view {i + 1}/{n}: {st['spp']}/{st['target_spp']} spp, "
+                                        f"{st['passes']} passes, noise {_db(st['noise_psnr_db'])}")
+                on_pass({"spp": 0, "target_spp": settings.spp or settings.spp_start, "passes": 0,
+                         "noise_psnr_db": None})
 
             # a seed stream per eye (from its cache key): views sharing one stream would share
             # their Monte Carlo noise pattern, correlated noise across the light field
-            img, stats = render_adaptive(render_pass, settings, pixels=H * W, stream=int(key[:8], 16))
+            img, stats = render_adaptive(render_pass, settings, pixels=H * W, stream=int(key[:8], 16),
+                                         on_pass=on_pass)
             out[i] = img
             rec = {"eye_m": eye_l, **stats.to_dict(), "cached": False, "key": key}
             if store is not None:
                 store.put(key, img, {k: v for k, v in rec.items() if k not in ("cached", "key")})
         info.views.append(rec)
-        if progress is not None:
-            progress(i + 1, len(eyes), rec)
-    info.time_s = time.perf_counter() - t0
-    return (out, info) if return_info else out
+        if bar is not None:
+            bar.set_postfix_str(f"view {i + 1}/{n}: {rec['spp']} spp, {rec['passes']} passes, noise "
+                                f"{_db(rec['noise_psnr_db'])}{', cached' if rec['cached'] else ''}",
+                                refresh=False)
+            bar.update(1)
+        elif callback is not None:
+            callback(i + 1, n, rec)
+
+
+def _db(value) -> str:
+    return "-" if value is None else f"{value:.1f} dB"
