@@ -8,8 +8,6 @@ an on-axis drive calibration leaves wrong off-axis.
 
 from __future__ import annotations
 
-import sys
-
 __all__ = ["add_parser", "run"]
 
 
@@ -36,6 +34,7 @@ def run(args) -> int:
     from ..plotting.panel import plot_conoscope, plot_effective_gamma, plot_fig5, plot_grey_levels
     from ..plotting.style import save_figure
     from ..stack import LCDStack, calibration_residual
+    from ..stack.panel import stack_tables
     from ..stack.characterize import (conoscope, effective_gamma, fit_panel_falloff, grey_levels_vs_angle,
                                       panel_view, test_card)
     from .simulate import parse_point_cm
@@ -50,7 +49,7 @@ def run(args) -> int:
                         middle_polarizer=replace(stack.middle_polarizer, efficiency=args.efficiency),
                         front_polarizer=replace(stack.front_polarizer, efficiency=args.efficiency))
     eye = np.asarray(parse_point_cm(args.eye_cm, option="--eye-cm"))
-    print("[panel] tabulating the TN response (cached after the first run) ...", file=sys.stderr, flush=True)
+    stack_tables(stack, progress=True)            # the TN response tables: a bar on the first run, then cached
     n_t, n_a = (9, 25) if args.quick else (33, 73)
     cono = conoscope(stack, n_theta=n_t, n_azimuth=n_a, channel=ch)
     angles = np.linspace(-80, 80, 17 if args.quick else 65)

@@ -133,7 +133,8 @@ def run(args) -> int:
     say = (lambda m: None) if args.quiet else (lambda m: print(f"[simulate] {m}", file=sys.stderr, flush=True))
     say(f"{args.model}: {eyes.shape[0]} view(s) of {masks.display.width}x{masks.display.height}, T={masks.rank}")
     t0 = time.perf_counter()
-    views = simulate(masks, eyes, masks.display, model=args.model, progress=say, backend=args.backend)
+    views = simulate(masks, eyes, masks.display, model=args.model, progress=None if args.quiet else say,
+                     backend=args.backend)
     seconds = time.perf_counter() - t0
     save_views(args.out, np.maximum(views, 0.0), eyes, masks.display,
                meta={"source": "lfsim simulate", "masks": str(args.masks), "model": args.model,

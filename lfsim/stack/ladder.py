@@ -211,7 +211,10 @@ def simulate(masks, eyes, display: Display, *, model: str = DEFAULT_RUNG, params
     params : StackParams, optional
         Element parameters (defaults: the prototype, ``docs/physics.md``).
     progress : callable(str), optional
-        Called with a short message per view.
+        Called with a short message per view. Given, the first use of a stack's TN response
+        tables (``tn``, ``prototype``, and ``gamma`` without ``gamma_ab_deg``) also shows the
+        table build as a progress bar on stderr (:func:`lfsim.stack.panel.stack_tables`); a
+        cached table shows nothing. Without it the build is silent.
     backend : {"llvm", "cuda", "numpy"}, optional
         Implementation of the polarized rungs (``tn``, ``prototype``): Dr.Jit on the CPU
         (``"llvm"``, default; ``$LFSIM_STACK_BACKEND`` overrides the default) or GPU
@@ -233,6 +236,8 @@ def simulate(masks, eyes, display: Display, *, model: str = DEFAULT_RUNG, params
     eyes = check_eyes(eyes, display=display)
     front, rear = check_masks(masks, display)
     params = StackParams() if params is None else params
+    if progress is not None and (model in ("tn", "prototype") or (model == "gamma" and not params.gamma_ab_deg)):
+        stack_tables(params.stack, progress=True)      # ~30 s on the first run, then cached
     if model == "ideal":
         return _ideal(front, rear, display, eyes, backend)
     if model == "gamma":

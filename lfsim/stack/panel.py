@@ -262,8 +262,25 @@ class StackTables:
         return curve
 
 
-def stack_tables(stack: LCDStack | None = None, *, use_disk_cache: bool = True) -> StackTables:
-    """Tabulate (or load from cache) the response of ``stack`` over drive code and direction."""
+def stack_tables(stack: LCDStack | None = None, *, use_disk_cache: bool = True, progress=None) -> StackTables:
+    """Tabulate (or load from cache) the response of ``stack`` over drive code and direction.
+
+    Parameters
+    ----------
+    stack : LCDStack, optional
+        Default: the prototype stack.
+    use_disk_cache : bool
+        Read and write ``cache_dir() / "tables-<key>.npz"``.
+    progress : bool or callable, optional
+        Progress of a build (nothing is reported for a table found in memory or on disk): ``True``
+        shows a bar on stderr (:func:`lfsim._console.progress`, one step per row of the
+        ``grid × grid`` direction grid, i.e. per vertical angle), a callable is called as
+        ``progress(done, total)`` after each row. Default: silent (library use).
+
+    Returns
+    -------
+    StackTables
+    """
     stack = LCDStack() if stack is None else stack
     key = stack.key()
     if key in _MEMO:
@@ -286,12 +303,30 @@ def stack_tables(stack: LCDStack | None = None, *, use_disk_cache: bool = True) 
     # rays outside the disk |k| <= s are evaluated at the disk edge (same azimuth)
     r = np.sqrt(kxf ** 2 + kyf ** 2)
     scale = np.where(inside, 1.0, s / np.maximum(r, 1e-12))
-    pr = stack.rear_cell.director(stack.rear_cell.voltage(codes))
-    pf = pr if stack.front_cell == stack.rear_cell else stack.front_cell.director(stack.front_cell.voltage(codes))
-    rear, front = stack.evaluate(codes, kxf * scale, kyf * scale, profiles=(pr, pf))
     G = stack.grid
-    tab = StackTables(codes, k, rear.reshape(3, codes.size, G, G, 4).astype(np.float32),
-                      front.reshape(3, codes.size, G, G, 4).astype(np.float32))
+    bar = None
+    if progress is True:
+        from .._console import progress as progress_bar
+
+        bar = progress_bar(G, desc=f"TN response table {stack.levels} codes x {G}x{G} directions "
+                                   "(built once, then cached)", unit="row")
+    try:
+        pr = stack.rear_cell.director(stack.rear_cell.voltage(codes))
+        pf = pr if stack.front_cell == stack.rear_cell else stack.front_cell.director(stack.front_cell.voltage(codes))
+        rear = np.empty((3, codes.size, G, G, 4), dtype=np.float32)           # (Λ, L, ky, kx, 4)
+        front = np.empty_like(rear)
+        for row in range(G):                          # one ky row of the grid at a time (progress)
+            sl = slice(row * G, (row + 1) * G)
+            r, f = stack.evaluate(codes, kxf[sl] * scale[sl], kyf[sl] * scale[sl], profiles=(pr, pf))
+            rear[:, :, row], front[:, :, row] = r, f                          # (Λ, L, G, 4) each
+            if bar is not None:
+                bar.update(1)
+            elif callable(progress):
+                progress(row + 1, G)
+    finally:
+        if bar is not None:
+            bar.close()
+    tab = StackTables(codes, k, rear, front)
     _MEMO[key] = tab
     if use_disk_cache:
         from .._files import atomic_path
