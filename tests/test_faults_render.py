@@ -141,7 +141,7 @@ def test_cli_conventional_2000x2000_refused_naming_the_flags(variant, cli_env, c
 
 @pytest.mark.parametrize("argv,msg", [
     (["--conventional", "--fov-deg", "0", "--views", "3"], "horizontal field of view must be in (0, 180)"),
-    (["--conventional", "--fov-deg", "10,0", "--views", "3x2"], "vertical field of view must be in (0, 180)"),
+    (["--conventional", "--fov-deg", "10,0", "--views", "3x2"], "vertical field of view (the second --fov-deg value; default 0) must be in (0, 180)"),
     (["--conventional", "--fov-deg", "180", "--views", "3"], "must be in (0, 180) degrees for 3 views"),
     (["--conventional", "--fov-deg", "10", "--views", "3", "--distance-cm", "nan"], "--distance-cm must be"),
     (["--eye-cm", "0,0,75", "--spp", "0"], "--spp must be an integer >= 2"),
@@ -205,7 +205,7 @@ def test_render_views_progress_bar_follows_passes(variant, tiny, fake_bar, monke
     (bar,) = fake_bar
     assert (bar.total, bar.unit, bar.desc, bar.n, bar.closed) == (2, "view", "render plane", 2, True)
     view1 = [t for n, t in bar.postfix if n == 0]
-    assert view1[:3] == ["view 1/2: 0/8 spp, 0 passes, noise -", "view 1/2: 4/8 spp, 1 passes, noise -",
+    assert view1[:3] == ["view 1/2: 0/8 spp, 0 passes, noise -", "view 1/2: 4/8 spp, 1 pass, noise -",
                          "view 1/2: 8/8 spp, 2 passes, noise -"]
     assert view1[3].startswith("view 1/2: 8 spp, 2 passes, noise ") and "dB" in view1[3]
     assert [t for n, t in bar.postfix if n == 1][2] == "view 2/2: 8/8 spp, 2 passes, noise -"
@@ -225,7 +225,7 @@ def test_cli_render_shows_passes_on_stderr(variant, cli_env, capsys):
     assert main(["render", "plane", "--eye-cm", "0,0,75", "--crop", "16,12", "--spp", "4", "--no-cache",
                  "--out", str(out)]) == 0
     err = capsys.readouterr().err
-    assert "render plane" in err and "view 1/1: 4 spp, 1 passes, noise" in err
+    assert "render plane" in err and "view 1/1: 4 spp, 1 pass, noise" in err
 
 
 # --------------------------------------------------------------------------- TN table build

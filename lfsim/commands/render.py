@@ -132,7 +132,8 @@ def eyes_from_args(args):
             raise ValueError(f"--distance-cm must be a positive number of cm, got {args.distance_cm}")
         for axis, fov, n in zip(("horizontal", "vertical"), args.fov_deg, args.views):
             if n > 1 and not 0 < fov < 180:
-                raise ValueError(f"--fov-deg {_fmt_pair(args.fov_deg)}: the {axis} field of view must be in "
+                hint = " (the second --fov-deg value; default 0)" if axis == "vertical" else ""
+                raise ValueError(f"--fov-deg {_fmt_pair(args.fov_deg)}: the {axis} field of view{hint} must be in "
                                  f"(0, 180) degrees for {n} views on that axis, got {fov:g}")
             if n == 1 and not 0 <= fov < 180:
                 raise ValueError(f"--fov-deg {_fmt_pair(args.fov_deg)}: the {axis} field of view must be in "

@@ -317,7 +317,7 @@ def _render_loop(eyes, out, display, mscene, settings, base, store, info, bar, c
             if bar is not None:
                 def on_pass(st, i=i):
                     bar.set_postfix_str(f"view {i + 1}/{n}: {st['spp']}/{st['target_spp']} spp, "
-                                        f"{st['passes']} passes, noise {_db(st['noise_psnr_db'])}")
+                                        f"{_passes(st['passes'])}, noise {_db(st['noise_psnr_db'])}")
                 on_pass({"spp": 0, "target_spp": settings.spp or settings.spp_start, "passes": 0,
                          "noise_psnr_db": None})
 
@@ -331,7 +331,7 @@ def _render_loop(eyes, out, display, mscene, settings, base, store, info, bar, c
                 store.put(key, img, {k: v for k, v in rec.items() if k not in ("cached", "key")})
         info.views.append(rec)
         if bar is not None:
-            bar.set_postfix_str(f"view {i + 1}/{n}: {rec['spp']} spp, {rec['passes']} passes, noise "
+            bar.set_postfix_str(f"view {i + 1}/{n}: {rec['spp']} spp, {_passes(rec['passes'])}, noise "
                                 f"{_db(rec['noise_psnr_db'])}{', cached' if rec['cached'] else ''}",
                                 refresh=False)
             bar.update(1)
@@ -341,3 +341,7 @@ def _render_loop(eyes, out, display, mscene, settings, base, store, info, bar, c
 
 def _db(value) -> str:
     return "-" if value is None else f"{value:.1f} dB"
+
+
+def _passes(k: int) -> str:
+    return f"{k} pass" if k == 1 else f"{k} passes"
