@@ -308,8 +308,7 @@ def stack_tables(stack: LCDStack | None = None, *, use_disk_cache: bool = True, 
     if progress is True:
         from .._console import progress as progress_bar
 
-        bar = progress_bar(G, desc=f"TN response table {stack.levels} codes x {G}x{G} directions "
-                                   "(built once, then cached)", unit="row")
+        bar = progress_bar(G, desc="TN response table (built once, then cached)", unit="row")
     try:
         pr = stack.rear_cell.director(stack.rear_cell.voltage(codes))
         pf = pr if stack.front_cell == stack.rear_cell else stack.front_cell.director(stack.front_cell.voltage(codes))
