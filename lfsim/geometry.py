@@ -388,6 +388,10 @@ def conventional_eyes(fov_deg, views, distance_m: float = DEFAULT_VIEW_DISTANCE_
         raise ValueError(f"conventional_eyes: FOV {(fh, fv)} degrees for {(nh, nv)} views puts several views "
                          "at one point; an axis with more than one view needs a FOV in (0, 180) degrees")
 
+    from ._memory import check_allocation
+
+    check_allocation(nh * nv * 8 * 10, f"conventional_eyes: {nh}x{nv} views")   # eyes + meshgrid temporaries
+
     def angles(f, n):
         return np.zeros(1) if n == 1 else np.radians(np.linspace(-f / 2, f / 2, n))
 

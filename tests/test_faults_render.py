@@ -139,6 +139,20 @@ def test_cli_conventional_2000x2000_refused_naming_the_flags(variant, cli_env, c
     assert not out.exists()
 
 
+def test_view_grid_too_large_to_even_list_is_refused_before_building_it(variant, cli_env, capsys, monkeypatch):
+    from lfsim.cli import main
+
+    monkeypatch.setenv("LFSIM_MEMORY_LIMIT_BYTES", str(16 << 30))
+    # 1e10 eye points alone are 240 GB (float64 × 3): refused before conventional_eyes runs
+    assert main(["render", "plane", "--conventional", "--fov-deg", "10,10", "--views", "100000x100000",
+                 "--crop", "8,8", "--out", str(cli_env / "c.exr"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(
+        "lfsim render: error: --conventional --views 100000x100000 (10000000000 views) at --crop 8,8 needs about")
+    with pytest.raises(ValueError, match=r"conventional_eyes: 100000x100000 views needs about"):
+        lfsim.conventional_eyes((10.0, 10.0), (100000, 100000), 0.75)
+
+
 @pytest.mark.parametrize("argv,msg", [
     (["--conventional", "--fov-deg", "0", "--views", "3"], "horizontal field of view must be in (0, 180)"),
     (["--conventional", "--fov-deg", "10,0", "--views", "3x2"], "vertical field of view (the second --fov-deg value; default 0) must be in (0, 180)"),

@@ -119,8 +119,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def eyes_from_args(args):
-    """Eye points ``(N, 3)`` metres from the parsed arguments (validated)."""
+def eyes_from_args(args, display=None):
+    """Eye points ``(N, 3)`` metres from the parsed arguments (validated).
+
+    With ``display``, a conventional view grid too large to render there is refused before its
+    eye points are built (:func:`check_size`).
+    """
     import numpy as np
 
     from ..geometry import check_eyes, cone_points, conventional_eyes, eyes_from_head
@@ -138,6 +142,8 @@ def eyes_from_args(args):
             if n == 1 and not 0 <= fov < 180:
                 raise ValueError(f"--fov-deg {_fmt_pair(args.fov_deg)}: the {axis} field of view must be in "
                                  f"[0, 180) degrees, got {fov:g}")
+        if display is not None:
+            check_size(args, args.views[0] * args.views[1], display)
         return conventional_eyes(args.fov_deg, args.views, args.distance_cm / 100.0)
     if args.viewer_cm is not None:
         eyes = eyes_from_head(np.asarray(args.viewer_cm) / 100.0, args.ipd_cm / 100.0)
@@ -156,17 +162,17 @@ def _fmt_pair(vals) -> str:
     return ",".join(f"{v:g}" for v in vals)
 
 
-def check_size(args, eyes, display) -> None:
-    """Refuse (one-line ValueError naming the flags) a render that cannot fit in memory."""
+def check_size(args, n_views: int, display) -> None:
+    """Refuse (one-line ValueError naming the flags) a render of ``n_views`` that cannot fit in memory."""
     from ..render.views import check_render_size
 
     if args.conventional:
         nh, nv = args.views
-        what = f"--conventional --views {nh}x{nv} ({len(eyes)} views)"
+        what = f"--conventional --views {nh}x{nv} ({n_views} views)"
     else:
-        what = f"{len(eyes)} views"
+        what = f"{n_views} views"
     crop = f"--crop {display.width},{display.height}" if args.crop else f"the full {display.width}x{display.height} panel"
-    check_render_size(len(eyes), display, f"{what} at {crop}")
+    check_render_size(n_views, display, f"{what} at {crop}")
 
 
 def display_from_args(args):
@@ -187,9 +193,9 @@ def run(args) -> int:
     from ..io import save_views
     from ..render import load_scene_file, render_views, select_variant
 
-    eyes = eyes_from_args(args)
     display = display_from_args(args)
-    check_size(args, eyes, display)               # before the scene is even loaded
+    eyes = eyes_from_args(args, display)
+    check_size(args, len(eyes), display)          # before the scene is even loaded
     for flag, value, low in (("--spp", args.spp, 2), ("--max-spp", args.max_spp, 2)):
         if value is not None and value < low:
             raise ValueError(f"{flag} must be an integer >= {low} (samples per pixel), got {value}")
