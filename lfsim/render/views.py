@@ -243,6 +243,8 @@ def render_views(scene, eyes, display: Display, *, spp: int | None = None, param
     t0 = time.perf_counter()
     if not isinstance(display, Display):
         raise ValueError(f"display must be a lfsim.Display, got {type(display).__name__}")
+    if not (progress is None or isinstance(progress, bool) or callable(progress)):
+        raise ValueError(f"progress must be True/False or a callable(done, total, record), got {progress!r}")
     eyes = check_eyes(eyes, display=display)
     check_render_size(len(eyes), display)
     sf = load_scene_file(scene)
