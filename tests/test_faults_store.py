@@ -222,10 +222,11 @@ def test_cli_render_with_cache_under_a_file_warns_and_succeeds(variant, tmp_path
                 str(tmp_path / "v.exr"), "--quiet"], blocker / "lfsim")
     assert r.returncode == 0, r.stderr
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1, r.stderr
-    assert lines[0].startswith(f"lfsim render: warning: render cache {blocker / 'lfsim' / 'render'} cannot be "
+    assert len(lines) == 2, r.stderr                   # the scene's assets, then the render cache
+    assert lines[0].startswith("lfsim render: warning: cannot write scene asset ") and "instead" in lines[0]
+    assert lines[1].startswith(f"lfsim render: warning: render cache {blocker / 'lfsim' / 'render'} cannot be "
                                f"written (a path component is not a folder")
-    assert lines[0].endswith("results are not cached")
+    assert lines[1].endswith("results are not cached")
     assert (tmp_path / "v.exr").is_file() and blocker.read_text().startswith("a file")
 
 

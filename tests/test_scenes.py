@@ -10,6 +10,8 @@ import lfsim
 import numpy as np
 import pytest
 
+from lfsim import LfsimWarning
+
 from lfsim.render import SCENES_DIR, load_scene_file, render_views, resolve_scene, scene_names
 
 SCENES = ["glasses", "fairy", "forest"]
@@ -212,13 +214,16 @@ def test_lfsim_assets_is_not_a_user_parameter():
         sf.check_params({"lfsim_assets": "/tmp"})
 
 
-def test_unwritable_asset_cache_is_one_line_naming_the_file(tmp_path, monkeypatch):
+def test_unwritable_asset_cache_warns_and_builds_elsewhere(tmp_path, monkeypatch):
     (tmp_path / "file").write_text("not a folder")
     monkeypatch.setenv("LFSIM_CACHE", str(tmp_path / "file" / "cache"))
-    with pytest.raises(OSError) as exc:
-        load_scene_file("plane")
-    msg = str(exc.value)
+    with pytest.warns(LfsimWarning) as rec:
+        sf = load_scene_file("plane")
+    (msg,) = [str(w.message) for w in rec]
     assert "\n" not in msg and "textures/test_pattern.png" in msg and "LFSIM_CACHE" in msg
+    assert str(sf.asset_root) in msg and not str(sf.asset_root).startswith(str(tmp_path))
+    assert all(a.is_file() for a in sf.assets)
+    assert (tmp_path / "file").read_text() == "not a folder"
 
 
 @pytest.mark.parametrize("name", SCENES)

@@ -22,7 +22,8 @@ from __future__ import annotations
 import hashlib
 import os
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+import tempfile
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .._console import warn
@@ -297,5 +298,27 @@ def load_scene_file(scene, *, make_assets: bool = True) -> SceneFile:
         sf = SceneFile(path=path, defaults=defaults, assets=assets, asset_names=tuple(written),
                        asset_root=asset_root if uses_root else None, builtin=builtin)
     if make_assets:
-        ensure_assets(sf)
+        try:
+            ensure_assets(sf)
+        except OSError as exc:
+            if not sf.builtin or sf.asset_root is None or isinstance(exc, FileNotFoundError):
+                raise
+            # An unwritable cache must not stop a render of lfsim's own scenes: build their
+            # assets in a private temporary folder instead (rebuilt by each process that needs it).
+            fallback = _fallback_asset_root(sf.asset_root)
+            warn(f"{exc}; built the scene's assets in {fallback} instead (not kept in the cache)")
+            sf = _with_asset_root(sf, fallback)
+            ensure_assets(sf)
     return sf
+
+
+def _fallback_asset_root(asset_root: Path) -> Path:
+    """A per-user temporary folder for assets when ``asset_root`` (the cache) cannot be written."""
+    return Path(tempfile.gettempdir()) / f"lfsim-assets-{os.getuid()}" / asset_root.name
+
+
+def _with_asset_root(sf: SceneFile, root: Path) -> SceneFile:
+    """``sf`` with its ``$lfsim_assets/`` files under ``root``."""
+    assets = tuple((root / n[len(_ASSET_PREFIX):]).resolve() if n.startswith(_ASSET_PREFIX) else a
+                   for n, a in zip(sf.asset_names, sf.assets))
+    return replace(sf, asset_root=root, assets=assets)
