@@ -205,8 +205,13 @@ def test_views_lookup(disp):
 
 @pytest.mark.filterwarnings("ignore::lfsim.tracking.TrackerWarning")
 def test_threaded_live_loop_with_udp_tracker(disp):
-    """Real time: UDP packets over loopback drive updates that the engine swaps in."""
-    cal = TrackerCalibration.identity((0.0, 0.0, 0.75))
+    """Real time: UDP packets over loopback drive updates that the engine swaps in.
+
+    Independent of the machine's speed: the sender streams until told to stop, and the loop
+    runs until it has shown 3 updates and presented 30 frames (``should_stop``), within a
+    generous bound; the assertions are on counts and values, not on rates in a time window.
+    """
+    cal = TrackerCalibration.default()                   # tracker origin 75 cm out
     with OpentrackUDP(port=0, calibration=cal) as trk:
         player = Player(_Backend((disp.width, disp.height)), fps=144.0)
         loop = LiveLoop(trk, PlanesSource(disp), disp, player, rank=2, beta=0.4, iterations=2, initial_iterations=5,
@@ -215,20 +220,25 @@ def test_threaded_live_loop_with_udp_tracker(disp):
 
         def sender():
             with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-                for i in range(60):
-                    if stop.is_set():
-                        return
+                i = 0
+                while not stop.wait(1 / 60):             # ~60 Hz until the loop is done
                     s.sendto(encode_packet(2.0 * np.sin(i / 10), 0.0, 0.0, 0, 0, 0), ("127.0.0.1", trk.port))
-                    time.sleep(1 / 60)
+                    i += 1
+
+        def enough():
+            shown = sum(u.first_photon_s is not None for u in list(loop.updates))
+            return shown >= 3 and player.stats.presented > 30
 
         th = threading.Thread(target=sender)
         th.start()
-        summary = loop.run(1.0, threaded=True)
-        stop.set()
-        th.join()
+        try:
+            summary = loop.run(120.0, threaded=True, should_stop=enough, startup_timeout_s=120.0,
+                               tracker_timeout_s=120.0)
+        finally:
+            stop.set()
+            th.join()
+    assert enough(), summary                              # stopped by the condition, not the 120 s bound
     shown = [u for u in loop.updates if u.first_photon_s is not None]
-    assert len(shown) >= 3, summary
-    assert summary["frames"]["presented"] > 30
     last = shown[-1]
     np.testing.assert_allclose(np.asarray(last.eyes_m)[:, 2], 0.75, atol=1e-12)
     assert abs(np.mean(np.asarray(last.eyes_m)[:, 0])) <= 0.02 + 1e-12

@@ -52,11 +52,13 @@ def add_parser(subparsers):
     out.add_argument("--dump", metavar="DIR", help="headless: write the panels' last cycle as PNGs")
     out.add_argument("--no-vsync", action="store_true", help="windows: do not wait for the vertical blank")
     tm = p.add_argument_group("timing")
-    tm.add_argument("--fps", type=float, default=None, help="panel refresh rate (default: the display's, 144)")
+    tm.add_argument("--fps", type=float, default=None,
+                    help="panel refresh rate in Hz, > 0 (default: the display's, 144)")
     tm.add_argument("--duration", type=float, default=None, metavar="S",
-                    help="run for S seconds from the first mask set shown (default: headless 1 s, windows until closed)")
+                    help="run for S > 0 seconds from the first mask set shown (default: headless 1 s, live "
+                         "headless 5 s, windows until closed)")
     tm.add_argument("--hold", type=float, default=None, metavar="S",
-                    help="seconds per mask file when several are given (default: duration / count)")
+                    help="seconds per mask file (> 0) when several are given (default: duration / count)")
     p.add_argument("--calibration", metavar="JSON",
                    help="drive calibration file (DriveCalibration.to_dict, or {front: .., rear: ..})")
     p.add_argument("--test-pattern", metavar="NAME",
@@ -67,7 +69,11 @@ def add_parser(subparsers):
     lv = p.add_argument_group("live loop")
     lv.add_argument("--live", metavar="SCENE_OR_VIEWS",
                     help="run the tracked loop: 'planes' (analytic), a views file (.exr) or a scene name/XML")
-    lv.add_argument("--tracker", metavar="SPEC", help="udp, udp:PORT, udp:HOST:PORT (opentrack) or sim:PATHFILE")
+    lv.add_argument("--tracker", metavar="SPEC",
+                    help="udp, udp:PORT, udp:HOST:PORT (opentrack; port 0..65535, default 127.0.0.1:4242) or "
+                         "sim:PATHFILE")
+    lv.add_argument("--tracker-timeout", type=float, default=5.0, metavar="S",
+                    help="fail if the tracker delivers no valid pose within S seconds of the start (default 5 s)")
     lv.add_argument("--tracker-calibration", metavar="JSON",
                     help='tracker pose in the display frame: {"translation_m": [..], "ypr_deg": [..]}')
     lv.add_argument("--ipd-cm", type=float, default=6.5, help="interpupillary distance (default 6.5 cm)")
@@ -157,6 +163,11 @@ def _print_stats(stats: dict, file=None) -> None:
     jit = f"{1e3 * s['jitter_rms_s']:.3f} ms rms, {1e3 * s['jitter_max_s']:.3f} ms max" if s.get("jitter_rms_s") is not None else "n/a"
     print(f"frames: {s['presented']} presented, {s['missed']} missed deadlines, {s['cycles']} cycles, "
           f"{s['swaps']} mask sets swapped in, {s['refused']} refused; rate {hz}; jitter {jit}", file=file)
+    trk = stats.get("tracker")
+    if trk:
+        rej = ", ".join(f"{n} {k}" for k, n in sorted(trk.get("rejected", {}).items()))
+        print(f"tracker: {trk['accepted']} poses accepted, {trk.get('rejected_total', 0)} dropped"
+              + (f" ({rej})" if rej else "") + f", {trk.get('stale_episodes', 0)} stale episodes", file=file)
     lat = stats.get("latency")
     if lat and lat.get("shown"):
         parts = ", ".join(f"{k[:-2]} {1e3 * v['mean']:.1f}" for k, v in lat.items()
@@ -168,6 +179,16 @@ def _print_stats(stats: dict, file=None) -> None:
               f"({1e3 * lat['total_s']['max']:.1f} max); parts (ms): {parts}", file=file)
 
 
+def _check_positive(args, names) -> None:
+    """One-line errors for timing options that must be positive and finite (or unset)."""
+    import math
+    for name in names:
+        v = getattr(args, name.lstrip("-").replace("-", "_"))
+        if v is not None and not (math.isfinite(v) and v > 0):
+            unit = "Hz" if name == "--fps" else "seconds"
+            raise ValueError(f"{name} must be a positive finite number of {unit}, got {v:g}")
+
+
 def run(args) -> int:
     import json
     import warnings
@@ -175,6 +196,10 @@ def run(args) -> int:
     from .._files import atomic_write_json
     from ..calibration import DriveCalibration
     from ..driver import DriverWarning, Player, test_pattern
+
+    _check_positive(args, ("--fps", "--duration", "--hold", "--tracker-timeout"))
+    if args.record_masks_every < 0:
+        raise ValueError(f"--record-masks-every must be >= 0 (0: no mask files), got {args.record_masks_every}")
 
     if args.live and args.masks:
         raise ValueError("give either MASKS or --live, not both")
@@ -214,7 +239,7 @@ def run(args) -> int:
     else:
         panel = (1920, 1080)
     bits = args.bits or (first.bit_depth if first is not None else 8)
-    fps = args.fps or (float(metas[0][1]["frame_rate_hz"]) if metas else 144.0)
+    fps = args.fps if args.fps is not None else (float(metas[0][1]["frame_rate_hz"]) if metas else 144.0)
     duration = args.duration if args.duration is not None else (1.0 if args.headless else None)
     be = _backend(args, panel, bits)
     stats = {}
@@ -268,6 +293,20 @@ def run(args) -> int:
     return 0 if stats and stats["frames"]["presented"] > 0 else 1
 
 
+def _check_path_eyes(tracker, display, source: str) -> None:
+    """Refuse a simulated head path whose eyes the display cannot show (one-line ValueError
+    naming the file, the sample, its time and the valid range)."""
+    from ..geometry import check_eyes
+    from ..tracking import HeadPose, eyes_from_pose
+    for k, (t, pose) in enumerate(zip(tracker.path.times_s, tracker.path.poses)):
+        name = f"{source}: sample {k} (t = {t:g} s): eyes"
+        try:
+            eyes = eyes_from_pose(HeadPose.from_array(pose), tracker.ipd_m, eye_offset_m=tracker.eye_offset_m)
+        except ValueError as exc:
+            raise ValueError(f"{name}: {exc}") from None
+        check_eyes(eyes, name=name, display=display)
+
+
 def _run_live(args, calibration) -> int:
     import warnings
 
@@ -276,7 +315,7 @@ def _run_live(args, calibration) -> int:
     from ..driver.live import LiveLoop, ViewsLookup, target_source
     from ..driver.recording import Recorder
     from ..geometry import Display
-    from ..tracking import TrackerCalibration, TrackerWarning, ViewConePolicy, make_tracker
+    from ..tracking import SimulatedTracker, TrackerCalibration, TrackerWarning, ViewConePolicy, make_tracker
 
     if args.rank < 1 or args.iterations < 1:
         raise ValueError("--rank and --iterations must be >= 1")
@@ -290,13 +329,19 @@ def _run_live(args, calibration) -> int:
         kw = {"spp": args.spp} if args.live != "planes" else {}
         source = target_source(args.live, display, **kw)
     tcal = TrackerCalibration.load(args.tracker_calibration) if args.tracker_calibration else None
-    tkw = {"ipd_m": args.ipd_cm / 100.0}
+    tkw = {"ipd_m": args.ipd_cm / 100.0, "display": display}
     if args.tracker.startswith("sim"):
         tkw.update(noise_m=args.sim_noise_cm / 100.0, latency_s=args.sim_latency_ms / 1e3, rate_hz=args.sim_rate_hz,
                    dropout_rate_hz=args.sim_dropout_hz)
     tracker = make_tracker(args.tracker, calibration=tcal, **tkw)
+    if isinstance(tracker, SimulatedTracker):
+        try:
+            _check_path_eyes(tracker, display, args.tracker[4:])
+        except ValueError:
+            tracker.close()
+            raise
     panel = _size(args.panel_size, "--panel-size") if args.panel_size else tuple(display.panel_size)
-    fps = args.fps or display.refresh_hz
+    fps = args.fps if args.fps is not None else display.refresh_hz
     duration = args.duration if args.duration is not None else (5.0 if args.headless else 3600.0)
     cone = ViewConePolicy(enabled=args.cone == "auto")
     be = _backend(args, panel, display.bit_depth)
@@ -317,7 +362,8 @@ def _run_live(args, calibration) -> int:
               file=sys.stderr)
         with warnings.catch_warnings():
             warnings.simplefilter("once", TrackerWarning)
-            stats = loop.run(duration, threaded=True, should_stop=lambda: getattr(be, "should_close", False))
+            stats = loop.run(duration, threaded=True, should_stop=lambda: getattr(be, "should_close", False),
+                             tracker_timeout_s=args.tracker_timeout)
         stats["backend"] = be.describe()
     finally:
         be.close()

@@ -237,6 +237,11 @@ class LiveLoop:
         While the tracker is stale, recompute with the widened cone at most this often.
     fk : dict
         Extra keyword arguments for ``factorize`` (``backend``, ...).
+
+    The tracker is bound to ``display`` (``tracker.display``, unless it has one): samples whose
+    eyes the display cannot show (nearer than one layer gap, :func:`lfsim.geometry.check_eyes`)
+    are rejected by the tracker with a warning and counted (``summary()["tracker"]["rejected"]
+    ["eyes-too-near"]``); the loop keeps the last valid pose.
     """
 
     def __init__(self, tracker, source, display: Display, player, *, rank: int = 4, beta: float | None = None,
@@ -275,6 +280,9 @@ class LiveLoop:
         player.on_swap = self._on_swap
         if recorder is not None:
             tracker.add_listener(recorder.record_sample)
+        if getattr(tracker, "display", None) is None:
+            tracker.display = display
+        self._tracker_spoke = False
 
     # ------------------------------------------------------------------ latency bookkeeping
     def _on_swap(self, ev) -> None:
@@ -316,6 +324,7 @@ class LiveLoop:
             self.recorder.record_reading(r)
         if r is None:
             return None
+        self._tracker_spoke = True
         if r.new:
             self.motion.update(r.capture_time_s, r.pose.position)
         elif not (r.stale and r.poll_time_s - self._last_stale_update >= self.stale_refresh_s):
@@ -329,7 +338,10 @@ class LiveLoop:
         if self.predict and not r.stale and self.motion.samples >= 3:
             # constant-velocity prediction to the expected first photon (capture + latency)
             pred = eyes + self.motion.velocity_m_s[None, :] * latency
-            pred[:, 2] = np.maximum(pred[:, 2], 1e-3)
+            try:
+                check_eyes(pred, display=self.display)
+            except ValueError:                 # extrapolated too near the display: do not predict
+                pred = eyes
         stale_age = max(0.0, r.age_s - self.tracker.stale_after_s) if r.stale else 0.0
         radius = self.cone.required_radius(self.motion.noise_m, speed, latency, stale_age, predicted=pred is not eyes)
         spec = self.cone.spec(radius, float(pred[:, 2].mean()), self.display)
@@ -372,7 +384,8 @@ class LiveLoop:
 
     # ------------------------------------------------------------------ running
     def run(self, duration_s: float, *, threaded: bool = True, poll_interval_s: float = 0.001,
-            update_every_frames: int = 1, should_stop=None, startup_timeout_s: float = 60.0) -> dict:
+            update_every_frames: int = 1, should_stop=None, startup_timeout_s: float = 60.0,
+            tracker_timeout_s: float | None = 5.0) -> dict:
         """Run the loop for ``duration_s`` of clock time.
 
         ``threaded``: updates in a worker thread, frames on this thread (the GL thread), real
@@ -382,7 +395,14 @@ class LiveLoop:
         frames (with a :class:`VirtualClock` updates cost no clock time, which makes runs
         reproducible; with the real clock a slow update blocks frames and shows up as missed
         deadlines).
+
+        ``tracker_timeout_s`` (seconds; None: no limit): a tracker that has delivered no valid
+        pose this long after the start raises :class:`TimeoutError` (an ``OSError``) naming the
+        tracker, the timeout and the samples it rejected, instead of running without a picture.
+        Threaded runs measure it in real time, single-threaded ones on the loop's clock.
         """
+        if tracker_timeout_s is not None and not (tracker_timeout_s > 0 and np.isfinite(tracker_timeout_s)):
+            raise ValueError(f"tracker_timeout_s must be a positive number of seconds, got {tracker_timeout_s!r}")
         start = self.clock()
         end = start + float(duration_s)
         if not threaded:
@@ -390,6 +410,9 @@ class LiveLoop:
             while self.clock() < end and not (should_stop and should_stop()):
                 if n % max(1, update_every_frames) == 0:
                     self.update()
+                if not self._tracker_spoke and tracker_timeout_s is not None and \
+                        self.clock() - start > tracker_timeout_s:
+                    raise TimeoutError(self._silent_tracker_message(tracker_timeout_s))
                 if not self.player.step():
                     self.player.clock.sleep_until(self.clock() + self.player.period_s)
                 n += 1
@@ -407,23 +430,41 @@ class LiveLoop:
                 stop.set()
 
         th = threading.Thread(target=worker, name="lfsim-live", daemon=True)
+        t_start = time.perf_counter()
         th.start()
+        silent = False
         try:
-            give_up = time.perf_counter() + float(startup_timeout_s)
+            give_up = t_start + float(startup_timeout_s)
             while not self.updates and not stop.is_set() and time.perf_counter() < give_up and \
                     not (should_stop and should_stop()):
+                if not self._tracker_spoke and tracker_timeout_s is not None and \
+                        time.perf_counter() - t_start > tracker_timeout_s:
+                    silent = True
+                    break
                 if not self.player.step():
                     time.sleep(self.player.period_s)
-            end = self.clock() + float(duration_s)
-            while self.clock() < end and not stop.is_set() and not (should_stop and should_stop()):
-                if not self.player.step():
-                    time.sleep(self.player.period_s)
+            if not silent:
+                end = self.clock() + float(duration_s)
+                while self.clock() < end and not stop.is_set() and not (should_stop and should_stop()):
+                    if not self.player.step():
+                        time.sleep(self.player.period_s)
         finally:
             stop.set()
             th.join()
         if errors:
             raise errors[0]
+        if silent:
+            raise TimeoutError(self._silent_tracker_message(tracker_timeout_s))
         return self.summary()
+
+    def _silent_tracker_message(self, timeout_s: float) -> str:
+        label = self.tracker.label() if hasattr(self.tracker, "label") else type(self.tracker).__name__
+        st = self.tracker.stats
+        why = "no datagram or sample at all"
+        if st.rejected_total:
+            why = "rejected " + ", ".join(f"{n} {k}" for k, n in sorted(st.rejected.items()))
+        return (f"tracker {label} delivered no valid pose within {timeout_s:g} s ({why}); check that it "
+                f"sends to this address, or raise the timeout (--tracker-timeout S)")
 
     def summary(self) -> dict:
         return {"latency": self.latency_summary(), "frames": self.player.stats.to_dict(),

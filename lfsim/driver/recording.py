@@ -61,12 +61,31 @@ class Recorder:
         self._files = {k: open(self.folder / f"{k}.jsonl", "a", encoding="utf-8")
                        for k in ("tracker", "updates", "swaps")}
         self._stale = False
+        self._saved: set[int] = set()          # updates whose mask file is complete on disk
+        self._held: dict[int, list] = {}       # update index -> log lines waiting for its mask file
         self.closed = False
 
     def _write(self, kind: str, obj: dict) -> None:
+        """Append one line and flush it, so that a killed session loses at most a torn last line."""
         with self._lock:
             if not self.closed:
-                self._files[kind].write(json.dumps(obj, allow_nan=False) + "\n")
+                self._write_locked(kind, obj)
+
+    def _write_locked(self, kind: str, obj: dict) -> None:
+        fh = self._files[kind]
+        fh.write(json.dumps(obj, allow_nan=False) + "\n")
+        fh.flush()
+
+    def _write_after_masks(self, index, kind: str, obj: dict) -> None:
+        """Write a log line about update ``index`` once its mask file is complete (at once if it
+        has none or it is already saved): a line never refers to a mask file still being written."""
+        with self._lock:
+            if self.closed:
+                return
+            if index is None or self._masks_name(index) is None or index in self._saved:
+                self._write_locked(kind, obj)
+            else:
+                self._held.setdefault(index, []).append((kind, obj))
 
     def record_sample(self, sample: dict) -> None:
         """One accepted tracker sample (:meth:`lfsim.tracking.Tracker.add_listener`)."""
@@ -87,29 +106,49 @@ class Recorder:
         return None
 
     def record_masks(self, update, masks) -> None:
-        """Save the masks of an update (written after the submit, so the file may appear
-        shortly after the update's swap is recorded)."""
+        """Save the masks of an update (atomically: temp file, then rename), then write the log
+        lines about it that were held back until the file is complete (its swap and update
+        lines: the masks are saved after the submit, so the swap may come first)."""
         name = self._masks_name(update.index)
-        if name is not None:
-            from ..io import save_masks
-            save_masks(self.folder / name, masks, compression="zip")
+        if name is None:
+            return
+        from ..io import save_masks
+        save_masks(self.folder / name, masks, compression="zip")
+        with self._lock:
+            self._saved.add(update.index)
+            held = self._held.pop(update.index, [])
+            if not self.closed:
+                for kind, obj in held:
+                    self._write_locked(kind, obj)
 
     def record_update(self, update) -> None:
         d = update.to_dict()
         d["masks_file"] = self._masks_name(update.index)
-        self._write("updates", d)
+        self._write_after_masks(update.index, "updates", d)
 
     def record_swap(self, ev) -> None:
-        self._write("swaps", {"serial": ev.serial, "source": ev.source, "frame": ev.frame,
-                              "submitted_s": ev.submitted_s, "uploaded_s": ev.uploaded_s,
-                              "first_photon_s": ev.first_photon_s, "live_update": ev.meta.get("live_update")})
+        ui = ev.meta.get("live_update")
+        self._write_after_masks(ui, "swaps", {"serial": ev.serial, "source": ev.source, "frame": ev.frame,
+                                              "submitted_s": ev.submitted_s, "uploaded_s": ev.uploaded_s,
+                                              "first_photon_s": ev.first_photon_s, "live_update": ui})
 
     def close(self, summary: dict | None = None, pending_updates=()) -> None:
-        """Write updates that were never shown, the summary, and close the files."""
+        """Write updates that were never shown, the summary, and close the files.
+
+        Lines still held for a mask file that was never written (the session stopped between a
+        submit and the save) are written with ``masks_file`` = null: replay then uses the
+        previous saved set for that time, as for ``masks_every`` > 1.
+        """
         for up in pending_updates:
             if up.first_photon_s is None:
                 self.record_update(up)
         with self._lock:
+            for index in sorted(self._held):
+                for kind, obj in self._held[index]:
+                    if kind == "updates":
+                        obj = {**obj, "masks_file": None}
+                    self._write_locked(kind, obj)
+            self._held.clear()
             self.closed = True
             for fh in self._files.values():
                 fh.close()
@@ -119,19 +158,34 @@ class Recorder:
 
 
 def _jsonl(path: Path) -> list[dict]:
+    """The objects of a ``.jsonl`` log; a torn last line (a session killed mid-write: no final
+    newline) is ignored, a bad line anywhere else is an error naming the file and line."""
     if not path.exists():
         return []
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    lines = text.split("\n")
+    torn = lines.pop()                     # "" after a final newline, else an unfinished line
     out = []
-    for i, line in enumerate(path.read_text(encoding="utf-8").splitlines()):
+    for i, line in enumerate(lines):
         if not line.strip():
             continue
         try:
-            out.append(json.loads(line))
+            obj = json.loads(line)
         except json.JSONDecodeError:
-            # a session killed mid-write leaves a truncated last line: ignore only that one
-            if i == len(path.read_text(encoding="utf-8").splitlines()) - 1:
-                break
-            raise ValueError(f"{path}: line {i + 1} is not valid JSON") from None
+            obj = None
+        if not isinstance(obj, dict):
+            raise ValueError(f"{path}: line {i + 1} is not a JSON object")
+        out.append(obj)
+    if torn.strip():
+        try:
+            obj = json.loads(torn)
+        except json.JSONDecodeError:
+            obj = None
+        if isinstance(obj, dict):
+            out.append(obj)                # complete, only its newline missing
     return out
 
 
@@ -220,7 +274,7 @@ def _simulator(sim):
 
 
 def replay(recording_dir, *, source=None, truth=None, simulator="ideal", rate_hz: float | None = None,
-           max_frames: int | None = 200, out=None) -> ReplayReport:
+           max_frames: int | None = 200, out=None, progress: bool | None = None) -> ReplayReport:
     """Re-simulate a recorded live session at the true eye positions.
 
     Parameters
@@ -240,11 +294,18 @@ def replay(recording_dir, *, source=None, truth=None, simulator="ideal", rate_hz
         Cap on evaluated frames (evenly thinned).
     out : path, optional
         Write the report as JSON here.
+    progress : bool, optional
+        Show a progress bar on stderr (:func:`lfsim._console.progress`, one step per evaluated
+        frame); default: on unless ``LFSIM_PROGRESS=0``.
+
+    A recording cut short (a killed session: no ``summary`` in ``session.json``, possibly a torn
+    last log line) is replayed up to its last complete mask set; the report's notes say so.
 
     Returns
     -------
     ReplayReport
     """
+    from .._console import progress as progress_bar
     from ..io import load_masks
     from ..tracking.pose import HeadPose, eyes_from_pose
     from ..tracking.simulated import HeadPath
@@ -298,6 +359,9 @@ def replay(recording_dir, *, source=None, truth=None, simulator="ideal", rate_hz
     fps = float(session.get("fps", display.refresh_hz))
     rate = float(rate_hz) if rate_hz else fps / rank
     t0 = timeline[0][0]
+    if "summary" not in session:
+        notes.append(f"recording cut short (no summary: the session did not close); replayed up to its last "
+                     f"complete mask set (live update {timeline[-1][1]}, shown at {timeline[-1][0]:.3f} s)")
     t_end = float(session.get("summary", {}).get("end_s", max(timeline[-1][0], t0) + 1.0 / rate))
     times = np.arange(t0, t_end, 1.0 / rate)
     if max_frames is not None and times.size > max_frames:
@@ -313,12 +377,15 @@ def replay(recording_dir, *, source=None, truth=None, simulator="ideal", rate_hz
     uidx = np.full(F, -1, dtype=np.int64)
     prev = None
     missing_masks = 0
+    bar = progress_bar(F, desc=f"replay {folder.name}", unit="frame",
+                       disable=None if progress is None else not progress)
     for k, t in enumerate(times):
         j = int(np.searchsorted(starts, t, side="right")) - 1
         while j >= 0 and timeline[j][2] is None:               # masks of this update not saved
             j -= 1
             missing_masks += 1
         if j < 0:
+            bar.update(1)
             continue
         _, ui, mf = timeline[j]
         if mf not in cache:
@@ -345,6 +412,8 @@ def replay(recording_dir, *, source=None, truth=None, simulator="ideal", rate_hz
         err[k] = np.linalg.norm(eyes[:, None, :] - used[None, :, :], axis=-1).min(axis=1)
         uidx[k] = ui
         prev = (e_img, valid)
+        bar.update(1)
+    bar.close()
     if missing_masks:
         notes.append(f"{missing_masks} frame(s) used an earlier update's masks (masks_every > 1)")
     report = ReplayReport(times, psnr, flick, bright, err, uidx, truth_kind, sim_name, notes)

@@ -29,7 +29,9 @@ def make_tracker(spec: str, *, calibration: TrackerCalibration | None = None, **
 
     ``udp`` / ``udp:PORT`` / ``udp:HOST:PORT``: :class:`OpentrackUDP` (default 127.0.0.1:4242);
     ``sim:PATHFILE``: :class:`SimulatedTracker` replaying a head path file (``kw`` may carry
-    ``noise_m``, ``latency_s``, ``rate_hz``, ``dropout_rate_hz``, ``seed``, ...).
+    ``noise_m``, ``latency_s``, ``rate_hz``, ``dropout_rate_hz``, ``seed``, ``display``, ...).
+    A bad spec, port (outside 0 … 65535) or path file raises a one-line ValueError (or
+    OSError) naming it.
     """
     kind, _, rest = spec.partition(":")
     if kind == "udp":
@@ -39,9 +41,12 @@ def make_tracker(spec: str, *, calibration: TrackerCalibration | None = None, **
             try:
                 port = int(p)
             except ValueError:
-                raise ValueError(f"tracker spec '{spec}': port must be an integer, got '{p}'") from None
+                port = -1
+            if not 0 <= port <= 65535:
+                raise ValueError(f"tracker spec '{spec}': port must be an integer 0..65535 (0: any free port), "
+                                 f"got '{p}'")
             host = h or host
-        udp_kw = {k: v for k, v in kw.items() if k in ("ipd_m", "stale_after_s", "eye_offset_m")}
+        udp_kw = {k: v for k, v in kw.items() if k in ("ipd_m", "stale_after_s", "eye_offset_m", "display")}
         return OpentrackUDP(port, host, calibration=calibration, **udp_kw)
     if kind == "sim":
         if not rest:

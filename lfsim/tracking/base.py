@@ -17,14 +17,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..geometry import DEFAULT_IPD_M
+from .._console import LfsimWarning
+from ..geometry import DEFAULT_IPD_M, check_eyes
 from .pose import HeadPose, eyes_from_pose
 
 __all__ = ["Tracker", "TrackerReading", "TrackerStats", "TrackerWarning"]
 
 
-class TrackerWarning(UserWarning):
-    """A tracker sample was rejected (malformed packet, implausible pose) or the tracker went silent."""
+class TrackerWarning(LfsimWarning):
+    """A tracker sample was rejected (malformed packet, implausible pose, eyes too near the
+    display) or the tracker went silent."""
 
 
 @dataclass(frozen=True)
@@ -103,13 +105,17 @@ class Tracker(ABC):
         Tracked point → mid-eye offset, head frame, metres.
     clock : callable
         Monotonic clock in seconds (default ``time.perf_counter``).
+    display : Display, optional
+        The display the poses are used for: samples whose eyes it cannot show (nearer than one
+        layer gap, :func:`lfsim.geometry.check_eyes`) are rejected (reason ``eyes-too-near``)
+        and the last valid pose is held. :class:`lfsim.driver.LiveLoop` sets it.
     """
 
     #: Warn on the first rejection of each kind and then every ``warn_every``-th.
     warn_every = 100
 
     def __init__(self, *, ipd_m: float = DEFAULT_IPD_M, stale_after_s: float = 0.25,
-                 eye_offset_m=(0.0, 0.0, 0.0), clock=time.perf_counter):
+                 eye_offset_m=(0.0, 0.0, 0.0), clock=time.perf_counter, display=None):
         if not (ipd_m > 0 and math.isfinite(ipd_m)):
             raise ValueError(f"tracker: ipd must be positive, got {ipd_m!r} m")
         if not (stale_after_s > 0):
@@ -118,6 +124,7 @@ class Tracker(ABC):
         self.stale_after_s = float(stale_after_s)
         self.eye_offset_m = tuple(float(v) for v in eye_offset_m)
         self.clock = clock
+        self.display = display
         self.stats = TrackerStats()
         self._lock = threading.Lock()
         self._latest: tuple | None = None       # (seq, pose, eyes, capture, arrival)
@@ -138,6 +145,12 @@ class Tracker(ABC):
         except ValueError as exc:
             self._reject("eyes-behind-display", str(exc))
             return False
+        if self.display is not None:
+            try:
+                check_eyes(eyes, name="tracked eyes", display=self.display)
+            except ValueError as exc:
+                self._reject("eyes-too-near", str(exc))
+                return False
         with self._lock:
             seq = 0 if self._latest is None else self._latest[0] + 1
             self._latest = (seq, pose, eyes, float(capture_time_s), float(arrival_time_s))
@@ -182,6 +195,10 @@ class Tracker(ABC):
 
     def close(self) -> None:
         """Release resources (sockets, threads)."""
+
+    def label(self) -> str:
+        """Short name for messages (``"opentrack UDP 127.0.0.1:4242"``, ``"simulated"``)."""
+        return type(self).__name__
 
     def __enter__(self):
         return self

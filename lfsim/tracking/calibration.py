@@ -6,8 +6,10 @@ calibration is the rigid transform of that frame in the display frame,
     p_display = R · p_tracker + t,        R_head,display = R · R_head,tracker
 
 with ``R`` a proper rotation and ``t`` the tracker origin in display coordinates (metres). The
-default maps the tracker origin to the paper's viewing position, 75 cm in front of the display
-centre, so opentrack's "centred" pose (0, 0, 0) is a viewer straight in front at 75 cm.
+default (:meth:`TrackerCalibration.default`, named ``"viewer-75cm"``) maps the tracker origin
+to the paper's viewing position, 75 cm in front of the display centre, so opentrack's
+"centred" pose (0, 0, 0) is a viewer straight in front at 75 cm;
+:meth:`TrackerCalibration.identity` is the identity (tracker frame = display frame).
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ class TrackerCalibration:
 
     rotation: np.ndarray
     translation_m: tuple[float, float, float] = (0.0, 0.0, DEFAULT_VIEW_DISTANCE_M)
-    name: str = "default"
+    name: str = "viewer-75cm"
 
     def __post_init__(self):
         R = np.asarray(self.rotation, dtype=np.float64)
@@ -59,9 +61,21 @@ class TrackerCalibration:
         object.__setattr__(self, "translation_m", tuple(float(v) for v in t))
 
     @classmethod
-    def identity(cls, translation_m=(0.0, 0.0, DEFAULT_VIEW_DISTANCE_M)) -> "TrackerCalibration":
-        """Tracker axes parallel to the display's; origin at ``translation_m`` (default 75 cm out)."""
-        return cls(np.eye(3), tuple(translation_m), "identity")
+    def identity(cls) -> "TrackerCalibration":
+        """The identity: the tracker reports display-frame poses (no rotation, no offset)."""
+        return cls(np.eye(3), (0.0, 0.0, 0.0), "identity")
+
+    @classmethod
+    def default(cls) -> "TrackerCalibration":
+        """``"viewer-75cm"``: tracker axes parallel to the display's, tracker origin at the
+        paper's viewing position 75 cm in front of the display centre (``translation_m`` =
+        (0, 0, 0.75) m), so a tracker's centred pose (0, 0, 0) is a viewer straight in front."""
+        return cls(np.eye(3), (0.0, 0.0, DEFAULT_VIEW_DISTANCE_M), "viewer-75cm")
+
+    @classmethod
+    def translation(cls, translation_m, *, name: str = "translation") -> "TrackerCalibration":
+        """Tracker axes parallel to the display's, tracker origin at ``translation_m`` (metres)."""
+        return cls(np.eye(3), tuple(translation_m), name)
 
     @classmethod
     def from_ypr(cls, translation_m, yaw_deg: float = 0.0, pitch_deg: float = 0.0, roll_deg: float = 0.0,

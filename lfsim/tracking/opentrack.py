@@ -11,6 +11,7 @@ display frame with a :class:`~lfsim.tracking.calibration.TrackerCalibration`.
 from __future__ import annotations
 
 import math
+import operator
 import socket
 import struct
 import threading
@@ -64,19 +65,23 @@ class OpentrackUDP(Tracker):
     Parameters
     ----------
     port : int
-        UDP port (0: an ephemeral port, see :attr:`port`).
+        UDP port, 0 … 65535 (0: an ephemeral port, see :attr:`port`).
     host : str
         Address to bind (``"0.0.0.0"`` to accept a tracker on another machine).
     calibration : TrackerCalibration, optional
-        Tracker frame → display frame (default :meth:`TrackerCalibration.identity`).
+        Tracker frame → display frame (default :meth:`TrackerCalibration.default`: tracker
+        origin 75 cm in front of the display centre).
     **kw
         :class:`~lfsim.tracking.base.Tracker` options (``ipd_m``, ``stale_after_s``, ...).
     """
 
     def __init__(self, port: int = DEFAULT_PORT, host: str = "127.0.0.1", *,
                  calibration: TrackerCalibration | None = None, **kw):
+        if isinstance(port, bool) or not hasattr(port, "__index__") or not 0 <= operator.index(port) <= 65535:
+            raise ValueError(f"opentrack UDP: port must be an integer 0..65535 (0: any free port), got {port!r}")
+        port = operator.index(port)
         super().__init__(**kw)
-        self.calibration = calibration or TrackerCalibration.identity()
+        self.calibration = calibration or TrackerCalibration.default()
         self.host = host
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
@@ -126,6 +131,9 @@ class OpentrackUDP(Tracker):
         self._stop.set()
         self._thread.join(timeout=1.0)
         self._sock.close()
+
+    def label(self) -> str:
+        return f"opentrack UDP {self.host}:{self.port}"
 
     def describe(self) -> dict:
         return {"kind": "opentrack-udp", "host": self.host, "port": self.port, "ipd_m": self.ipd_m,

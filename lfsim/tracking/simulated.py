@@ -106,24 +106,38 @@ class HeadPath:
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"head path file not found: {path}")
+        if not path.is_file():
+            raise ValueError(f"{path}: head path must be a file (.csv or .json), not a directory")
         suffix = path.suffix.lower()
+        if suffix not in (".csv", ".json"):
+            raise ValueError(f"{path}: head path files are .csv or .json, got '{suffix}'")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
         if suffix == ".csv":
-            with open(path, newline="", encoding="utf-8") as fh:
-                rows = list(csv.DictReader(fh))
-            cols = {k: [r.get(k) for r in rows] for k in _COLUMNS}
-        elif suffix == ".json":
             try:
-                d = json.loads(path.read_text(encoding="utf-8"))
+                rows = list(csv.DictReader(text.splitlines()))
+            except csv.Error as exc:
+                raise ValueError(f"{path}: not a valid CSV file ({exc})") from None
+            cols = {k: [r.get(k) for r in rows] for k in _COLUMNS}
+        else:
+            try:
+                d = json.loads(text)
             except json.JSONDecodeError as exc:
                 raise ValueError(f"{path}: not valid JSON ({exc})") from None
             if isinstance(d, dict) and "samples" in d:
-                cols = {k: [s.get(k) for s in d["samples"]] for k in _COLUMNS}
+                if not isinstance(d["samples"], list) or not all(isinstance(v, dict) for v in d["samples"]):
+                    raise ValueError(f"{path}: field 'samples' must be a list of objects "
+                                     '{"t_s": .., "x_m": .., "y_m": .., "z_m": .., ...}')
+                cols = {k: [v.get(k) for v in d["samples"]] for k in _COLUMNS}
             elif isinstance(d, dict):
                 cols = {k: d.get(k) for k in _COLUMNS}
+                for k, v in cols.items():
+                    if v is not None and not isinstance(v, list):
+                        raise ValueError(f"{path}: field '{k}' must be a list of numbers, got {type(v).__name__}")
             else:
                 raise ValueError(f"{path}: expected a JSON object")
-        else:
-            raise ValueError(f"{path}: head path files are .csv or .json, got '{suffix}'")
         for k in ("t_s", "x_m", "y_m", "z_m"):
             if cols.get(k) is None or any(v is None or v == "" for v in cols[k]):
                 raise ValueError(f"{path}: column '{k}' is missing or has empty entries")
@@ -239,6 +253,9 @@ class SimulatedTracker(Tracker):
     def true_pose(self, clock_time_s: float) -> HeadPose:
         """The true head pose at clock time ``clock_time_s``."""
         return self.path.pose_at(clock_time_s - self.start_s)
+
+    def label(self) -> str:
+        return f"simulated ({self.rate_hz:g} Hz, {self.path.duration_s:g} s path)"
 
     def describe(self) -> dict:
         return {"kind": "simulated", "rate_hz": self.rate_hz, "latency_s": self.latency_s, "noise_m": self.noise_m,
