@@ -283,6 +283,7 @@ class LiveLoop:
         if getattr(tracker, "display", None) is None:
             tracker.display = display
         self._tracker_spoke = False
+        self._first_shown = threading.Event()  # set at the first photon of the first live update
 
     # ------------------------------------------------------------------ latency bookkeeping
     def _on_swap(self, ev) -> None:
@@ -290,6 +291,7 @@ class LiveLoop:
             up = self._by_serial.pop(ev.serial, None)
         if up is not None:
             up.first_photon_s = ev.first_photon_s
+            self._first_shown.set()
             if self.recorder is not None:
                 self.recorder.record_update(up)
         if self.recorder is not None:
@@ -389,9 +391,9 @@ class LiveLoop:
         """Run the loop for ``duration_s`` of clock time.
 
         ``threaded``: updates in a worker thread, frames on this thread (the GL thread), real
-        clock; ``duration_s`` counts from the first submitted mask set (the first update also
-        compiles the kernels, seconds on a loaded CPU), waiting at most ``startup_timeout_s``
-        for it. Otherwise single-threaded: an update is attempted every ``update_every_frames``
+        clock; ``duration_s`` counts from the first photon of the first live mask set (the first
+        update also compiles the kernels, seconds on a loaded CPU), waiting at most
+        ``startup_timeout_s`` for it. Otherwise single-threaded: an update is attempted every ``update_every_frames``
         frames (with a :class:`VirtualClock` updates cost no clock time, which makes runs
         reproducible; with the real clock a slow update blocks frames and shows up as missed
         deadlines).
@@ -435,7 +437,7 @@ class LiveLoop:
         silent = False
         try:
             give_up = t_start + float(startup_timeout_s)
-            while not self.updates and not stop.is_set() and time.perf_counter() < give_up and \
+            while not self._first_shown.is_set() and not stop.is_set() and time.perf_counter() < give_up and \
                     not (should_stop and should_stop()):
                 if not self._tracker_spoke and tracker_timeout_s is not None and \
                         time.perf_counter() - t_start > tracker_timeout_s:
