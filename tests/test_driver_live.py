@@ -191,6 +191,21 @@ def test_recording_format(tmp_path, disp):
         replay(tmp_path / "rec")
 
 
+def test_replay_shows_progress_per_frame(tmp_path, disp, capsys):
+    clock = VirtualClock()
+    trk = SimulatedTracker(HeadPath.static(), rate_hz=20.0, start_s=0.0, clock=clock)
+    loop, rec = _session(tmp_path / "rec", disp, trk, PlanesSource(disp), clock, iterations=1)
+    loop.run(0.2, threaded=False)
+    rec.close({"end_s": clock()}, loop.updates)
+    capsys.readouterr()
+    rep = replay(tmp_path / "rec", simulator=ideal, max_frames=7, progress=True)
+    err = capsys.readouterr().err
+    assert rep.times_s.size == 7
+    assert "replay rec" in err and "7/7" in err and "frame" in err
+    replay(tmp_path / "rec", simulator=ideal, max_frames=7, progress=False)
+    assert "replay rec" not in capsys.readouterr().err
+
+
 def test_views_lookup(disp):
     eyes = np.array([[x, 0.0, 0.75] for x in np.linspace(-0.1, 0.1, 9)])
     views = PlanesSource(disp).targets(eyes)

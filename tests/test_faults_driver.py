@@ -79,30 +79,25 @@ def _wait_until(cond, timeout_s: float, what: str, proc=None):
 
 
 # ---------------------------------------------------------------- killed session → replayable
-def _complete_sets(rec):
-    """Swaps of live updates whose update line and mask file are on disk."""
-    try:
-        r = load_recording(rec)
-    except (OSError, ValueError):
-        return 0
-    ups = {u["index"]: u for u in r["updates"]}
-    return sum(1 for s in r["swaps"] if s.get("live_update") in ups
-               and ups[s["live_update"]].get("masks_file") and (rec / ups[s["live_update"]]["masks_file"]).exists())
-
-
 @needs_egl
 def test_killed_live_session_is_replayable_up_to_its_last_complete_mask_set(tmp_path):
+    """kill -9 once the session has saved 4 mask sets: the logs on disk hold every line written
+    so far, and replay works up to the last complete set. A 5 Hz tracker paces the updates
+    (one per sample), so each set is shown long before the next is computed, however slow the
+    machine; the wait is a bounded poll on the mask files, which appear whether or not the
+    logs are flushed."""
     HeadPath.sweep(0.01, 2.0, 10.0).save(tmp_path / "path.csv")
     rec = tmp_path / "rec"
     env = dict(os.environ, LFSIM_PROGRESS="0", LFSIM_CACHE=str(tmp_path / "cache"))
     with open(tmp_path / "stderr.txt", "wb") as err:
         proc = subprocess.Popen(
             [sys.executable, "-m", "lfsim", "drive", "--live", "planes", "--crop", "24x16", "--panel-size", "24x16",
-             "--headless", "--tracker", f"sim:{tmp_path / 'path.csv'}", "--sim-rate-hz", "30", "--rank", "2",
+             "--headless", "--tracker", f"sim:{tmp_path / 'path.csv'}", "--sim-rate-hz", "5", "--rank", "2",
              "--iterations", "1", "--duration", "600", "--record", str(rec)],
             stdout=subprocess.DEVNULL, stderr=err, env=env)
         try:
-            _wait_until(lambda: _complete_sets(rec) >= 3, 240.0, "3 complete mask sets in the recording", proc)
+            _wait_until(lambda: len(list((rec / "masks").glob("update_*.exr"))) >= 4, 240.0,
+                        "4 mask sets in the recording", proc)
             os.kill(proc.pid, signal.SIGKILL)
             assert proc.wait(timeout=60) == -signal.SIGKILL
         finally:
@@ -111,9 +106,10 @@ def test_killed_live_session_is_replayable_up_to_its_last_complete_mask_set(tmp_
                 proc.wait()
     r = load_recording(rec)
     assert "summary" not in r["session"]                      # it really was cut short
+    assert len(r["tracker"]) >= 4                             # every accepted sample up to the kill
     ups = {u["index"]: u for u in r["updates"]}
     live = [s for s in r["swaps"] if s.get("live_update") is not None]
-    assert len(live) >= 3
+    assert live, "no mask set shown in swaps.jsonl: the log was not on disk at the kill"
     for s in live:                                             # no line refers to a missing mask file
         assert s["live_update"] in ups and (rec / ups[s["live_update"]]["masks_file"]).exists()
     # a torn last line (killed mid-write) is ignored
@@ -123,7 +119,7 @@ def test_killed_live_session_is_replayable_up_to_its_last_complete_mask_set(tmp_
     summ = rep.summary()
     assert summ["frames"] >= 1 and summ["truth"] == "simulated-path" and np.isfinite(summ["psnr_db_mean"])
     assert any("cut short" in n for n in rep.notes)
-    assert rep.update_index.max() <= max(s["live_update"] for s in live)
+    assert rep.update_index.max() == max(s["live_update"] for s in live)
 
 
 def test_recorder_flushes_each_line_and_logs_a_mask_set_only_once_its_file_is_complete(tmp_path, disp):
@@ -180,7 +176,7 @@ def test_cli_silent_tracker_fails_with_one_line_naming_tracker_and_timeout(capsy
 
 # ---------------------------------------------------------------- a plausible datagram too near
 def test_datagram_with_eyes_too_near_the_display_is_dropped_and_the_session_goes_on(disp):
-    with OpentrackUDP(port=0, calibration=TrackerCalibration.default()) as trk, \
+    with OpentrackUDP(port=0, calibration=TrackerCalibration(np.eye(3), (0.0, 0.0, 0.75))) as trk, \
             socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         player = Player(_Backend((disp.width, disp.height)))
         loop = LiveLoop(trk, PlanesSource(disp), disp, player, rank=2, factorize=_flat_factorize,

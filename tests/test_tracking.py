@@ -71,6 +71,21 @@ def test_calibration_maps_and_inverts():
         TrackerCalibration.from_dict({"rotation": np.eye(3).tolist()})
 
 
+def test_identity_calibration_is_the_identity_and_the_75cm_default_says_so():
+    pose = HeadPose((0.03, -0.04, 0.6), 15, 5, -3)
+    ident = TrackerCalibration.identity()
+    assert ident.name == "identity" and ident.translation_m == (0.0, 0.0, 0.0)
+    np.testing.assert_allclose(ident.to_display(pose).as_array(), pose.as_array(), atol=1e-9)
+    # the 75 cm viewer offset has its own name and is what an uncalibrated UDP tracker uses
+    dflt = TrackerCalibration.default()
+    assert dflt.name == "viewer-75cm" and dflt.translation_m == (0.0, 0.0, 0.75)
+    np.testing.assert_allclose(dflt.to_display(HeadPose((0, 0, 0))).position, [0, 0, 0.75])
+    shifted = TrackerCalibration.translation((0.0, 0.1, 0.7))
+    np.testing.assert_allclose(shifted.to_display(pose).position, [0.03, 0.06, 1.3], atol=1e-12)
+    with OpentrackUDP(port=0) as trk:
+        assert trk.calibration.name == "viewer-75cm" and trk.calibration.translation_m == (0.0, 0.0, 0.75)
+
+
 # ------------------------------------------------------------------ opentrack packets
 def test_packet_roundtrip_and_rejections():
     pose = parse_packet(encode_packet(1.5, -2.0, 10.0, 5.0, -3.0, 1.0))

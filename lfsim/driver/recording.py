@@ -380,7 +380,7 @@ def replay(recording_dir, *, source=None, truth=None, simulator="ideal", rate_hz
     bar = progress_bar(F, desc=f"replay {folder.name}", unit="frame",
                        disable=None if progress is None else not progress)
     for k, t in enumerate(times):
-        j = int(np.searchsorted(starts, t, side="right")) - 1
+        j = int(np.searchsorted(starts, t + 1e-9, side="right")) - 1   # a set shown at t (±1 ns) counts
         while j >= 0 and timeline[j][2] is None:               # masks of this update not saved
             j -= 1
             missing_masks += 1
