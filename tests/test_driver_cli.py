@@ -75,6 +75,10 @@ def test_cli_argument_errors(capsys, tmp_path):
 
 @pytest.mark.filterwarnings("ignore::lfsim.tracking.TrackerWarning")
 def test_cli_live_sim_record_and_replay(tmp_path, capsys):
+    """Independent of the machine's speed: ``--duration`` counts from the first photon of the
+    first live mask set (however long the first update and its kernel compilation take), so
+    at least one update is shown; the assertions are on counts and the simulated tracker's
+    exact latency, not on rates."""
     from lfsim.driver import replay
     from lfsim.tracking import HeadPath
     HeadPath.sweep(0.01, 2.0, 4.0).save(tmp_path / "path.csv")
@@ -85,6 +89,7 @@ def test_cli_live_sim_record_and_replay(tmp_path, capsys):
     out = capsys.readouterr()
     assert rc == 0, out.err
     assert "latency tracker→first photon" in out.out
+    assert "tracker: " in out.out and " poses accepted, 0 dropped" in out.out
     s = json.loads((tmp_path / "live.json").read_text())
     assert s["latency"]["shown"] >= 1 and s["latency"]["tracker_s"]["mean"] == pytest.approx(0.02)
     rep = replay(tmp_path / "rec", max_frames=10)

@@ -14,7 +14,10 @@ resolution, newer format, unreadable) is reported and the last complete set stay
 Live::
 
     lfsim drive --live SCENE_OR_VIEWS --tracker udp[:[HOST:]PORT] | sim:PATHFILE
-                [--crop WxH] [--rank T] [--iterations K] [--record DIR] ...
+                [--tracker-timeout S] [--crop WxH] [--rank T] [--iterations K] [--record DIR] ...
+
+A tracker that delivers no valid pose within ``--tracker-timeout`` seconds (default 5) is an
+error (exit 2); poses whose eyes the display cannot show are dropped, counted and reported.
 
 ``--headless`` renders into offscreen EGL framebuffers (no display needed); ``--dump DIR``
 then writes what each panel showed (PNG per panel and sub-frame of the last cycle).
