@@ -27,8 +27,8 @@ from lfsim.driver.live import LiveUpdate
 from lfsim.driver.recording import load_recording
 from lfsim.geometry import Display, eyes_from_head
 from lfsim.masks import Masks
-from lfsim.tracking import (HeadPath, OpentrackUDP, TrackerCalibration, TrackerWarning, ViewConePolicy, encode_packet,
-                            make_tracker)
+from lfsim.tracking import (HeadPath, OpentrackUDP, SimulatedTracker, TrackerCalibration, TrackerWarning,
+                            ViewConePolicy, encode_packet, make_tracker)
 
 
 def _egl():
@@ -198,6 +198,24 @@ def test_datagram_with_eyes_too_near_the_display_is_dropped_and_the_session_goes
     assert stats["rejected"] == {"eyes-too-near": 1} and stats["accepted"] == 2
 
 
+def test_prediction_toward_the_display_falls_back_to_the_measured_eyes(disp):
+    # the head approaches at 1 m/s and stops at 5 cm; with 50 ms tracker latency the
+    # constant-velocity prediction extrapolates the eyes behind the front layer
+    clock = VirtualClock()
+    path = HeadPath(np.array([0.0, 0.45, 2.0]), np.array([[0, 0, z, 0, 0, 0] for z in (0.5, 0.05, 0.05)]))
+    trk = SimulatedTracker(path, rate_hz=60.0, latency_s=0.05, start_s=0.0, clock=clock)
+    player = Player(_Backend((disp.width, disp.height)), clock=clock)
+    loop = LiveLoop(trk, PlanesSource(disp), disp, player, rank=2, factorize=_flat_factorize,
+                    cone=ViewConePolicy(enabled=False), predict=True)
+    loop.run(0.7, threaded=False)
+    z_pred = np.array([np.asarray(u.predicted_eyes_m)[:, 2].min() for u in loop.updates])
+    z_meas = np.array([np.asarray(u.eyes_m)[:, 2].min() for u in loop.updates])
+    assert len(loop.updates) >= 30 and z_meas.min() == pytest.approx(0.05)
+    assert z_pred.min() >= 0.033                                     # never nearer than one layer gap
+    assert np.any(z_pred < z_meas - 0.01)                            # ... while prediction still works further out
+    assert np.any((z_pred == z_meas) & (z_meas < 0.1))               # near the display: the measured eyes
+
+
 def test_cli_prints_dropped_poses_in_the_stats(capsys):
     from lfsim.commands.drive import _print_stats
     _print_stats({"frames": {"presented": 10, "missed": 0, "cycles": 5, "swaps": 1, "refused": 0, "achieved_hz": None,
@@ -208,8 +226,8 @@ def test_cli_prints_dropped_poses_in_the_stats(capsys):
 
 
 # ---------------------------------------------------------------- bad tracker specs and path files
-@pytest.mark.parametrize("spec, shown", [("udp:99999", "'99999'"), ("udp:-1", "'-1'"), ("udp:127.0.0.1:65536", "'65536'"),
-                                         ("udp:http", "'http'")])
+@pytest.mark.parametrize("spec, shown", [("udp:99999", "'99999'"), ("udp:-1", "'-1'"),
+                                         ("udp:127.0.0.1:65536", "'65536'"), ("udp:http", "'http'")])
 def test_bad_udp_port_is_a_one_line_error(spec, shown, capsys):
     with pytest.raises(ValueError, match=rf"port must be an integer 0\.\.65535 .* got {shown}"):
         make_tracker(spec)
@@ -226,8 +244,9 @@ def _bad_path_files(tmp):
     (tmp / "scalar.json").write_text(json.dumps({"t_s": 5, "x_m": 0, "y_m": 0, "z_m": 0.7}))
     (tmp / "samples.json").write_text(json.dumps({"samples": [1, 2]}))
     (tmp / "empty.csv").write_text("")
-    return {"dir.csv": "must be a file", "binary.csv": "not a UTF-8 text file", "scalar.json": "field 't_s' must be a list",
-            "samples.json": "'samples' must be a list of objects", "empty.csv": "needs at least one sample"}
+    return {"dir.csv": "must be a file", "binary.csv": "not a UTF-8 text file",
+            "scalar.json": "field 't_s' must be a list", "samples.json": "'samples' must be a list of objects",
+            "empty.csv": "needs at least one sample"}
 
 
 def test_bad_sim_path_files_are_one_line_errors_naming_the_file(tmp_path, capsys):
