@@ -393,10 +393,10 @@ class LiveLoop:
         ``threaded``: updates in a worker thread, frames on this thread (the GL thread), real
         clock; ``duration_s`` counts from the first photon of the first live mask set (the first
         update also compiles the kernels, seconds on a loaded CPU), waiting at most
-        ``startup_timeout_s`` for it. Otherwise single-threaded: an update is attempted every ``update_every_frames``
-        frames (with a :class:`VirtualClock` updates cost no clock time, which makes runs
-        reproducible; with the real clock a slow update blocks frames and shows up as missed
-        deadlines).
+        ``startup_timeout_s`` for it. Otherwise single-threaded: an update is attempted every
+        ``update_every_frames`` frames (with a :class:`VirtualClock` updates cost no clock time,
+        which makes runs reproducible; with the real clock a slow update blocks frames and shows
+        up as missed deadlines).
 
         ``tracker_timeout_s`` (seconds; None: no limit): a tracker that has delivered no valid
         pose this long after the start raises :class:`TimeoutError` (an ``OSError``) naming the

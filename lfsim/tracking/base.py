@@ -197,7 +197,7 @@ class Tracker(ABC):
         """Release resources (sockets, threads)."""
 
     def label(self) -> str:
-        """Short name for messages (``"opentrack UDP 127.0.0.1:4242"``, ``"simulated"``)."""
+        """Short name for messages, e.g. ``"opentrack UDP 127.0.0.1:4242"``."""
         return type(self).__name__
 
     def __enter__(self):

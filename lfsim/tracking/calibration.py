@@ -43,7 +43,7 @@ class TrackerCalibration:
 
     rotation: np.ndarray
     translation_m: tuple[float, float, float] = (0.0, 0.0, DEFAULT_VIEW_DISTANCE_M)
-    name: str = "viewer-75cm"
+    name: str = "custom"
 
     def __post_init__(self):
         R = np.asarray(self.rotation, dtype=np.float64)
