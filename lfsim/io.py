@@ -35,6 +35,7 @@ from .masks import Masks, beta_to_paper
 __all__ = [
     "save_views",
     "load_views",
+    "view_names",
     "read_views_meta",
     "save_masks",
     "load_masks",
@@ -131,9 +132,30 @@ def save_views(path, views, eyes, display: Display, *, meta: dict | None = None,
         "parts": names,
         "meta": {} if meta is None else meta,
     }
-    parts = [(names[i], views[i], {"lfsim:view": i}) for i in range(n)]
+    oiio = _oiio()
+    stereo = view_names(eyes)
+    multiview = (oiio.TypeDesc(f"string[{n}]"), tuple(stereo))
+    parts = [(names[i], views[i], {"lfsim:view": i, "view": stereo[i], "multiView": multiview}) for i in range(n)]
     _write_exr(path, parts, header, compression, colorspace="lin_rec709")
     return path
+
+
+def view_names(eyes) -> list[str]:
+    """OpenEXR view names of a views file's views (its ``view`` / ``multiView`` attributes).
+
+    Two eyes side by side (different x) are the stereo pair ``"left"`` and ``"right"`` (the
+    one at smaller x, the viewer's left, is ``"left"``), as stereo-aware tools expect; any
+    other set is ``"view0000"``, ``"view0001"``, ... in file order.
+
+    Parameters
+    ----------
+    eyes : (N, 3) float, metres
+        Eye points in the display frame (x to the viewer's right).
+    """
+    e = np.asarray(eyes, dtype=np.float64).reshape(-1, 3)
+    if e.shape[0] == 2 and e[0, 0] != e[1, 0]:
+        return ["left", "right"] if e[0, 0] < e[1, 0] else ["right", "left"]
+    return [f"view{i:04d}" for i in range(e.shape[0])]
 
 
 def read_views_meta(path) -> dict:
@@ -452,7 +474,10 @@ def _write_exr(path: Path, parts, header: dict, compression: str, *, colorspace)
         if colorspace:
             spec.attribute("oiio:ColorSpace", colorspace)
         for k, v in attrs.items():
-            spec.attribute(k, v)
+            if isinstance(v, tuple) and len(v) == 2 and isinstance(v[0], oiio.TypeDesc):
+                spec.attribute(k, v[0], v[1])                 # typed attribute (e.g. string[N])
+            else:
+                spec.attribute(k, v)
         if i == 0:
             spec.attribute("lfsim:format", header["format"])
             spec.attribute("lfsim:version", int(header["version"]))

@@ -16,7 +16,6 @@ compilation and the render included).
 
 from __future__ import annotations
 
-import sys
 import time
 
 __all__ = ["add_parser", "run", "DEFAULT_SCENE", "DEFAULT_CROP"]
@@ -25,6 +24,9 @@ __all__ = ["add_parser", "run", "DEFAULT_SCENE", "DEFAULT_CROP"]
 DEFAULT_SCENE = "fairy"
 #: The demo's native-pitch crop of the 1920×1080 prototype panel (columns, rows).
 DEFAULT_CROP = (480, 270)
+#: The files the demo writes into ``--out``.
+OUTPUT_FILES = ("targets.exr", "masks.exr", "perceived.exr", "psnr.json", "summary.png",
+                "target_left.png", "target_right.png", "perceived_left.png", "perceived_right.png")
 
 
 def _crop(text: str) -> tuple[int, int]:
@@ -32,7 +34,39 @@ def _crop(text: str) -> tuple[int, int]:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise ValueError(f"--crop must look like 480x270, got {text!r}") from None
+    if w < 2 or h < 2:
+        raise ValueError(f"--crop must be at least 2x2 pixels, got {text!r}")
     return w, h
+
+
+def _viewer_cm(text: str) -> list[float]:
+    """``"x,y,z"`` (cm) → three finite floats; ValueError (one line) otherwise."""
+    import math
+
+    parts = text.split(",")
+    try:
+        head = [float(v) for v in parts]
+    except ValueError:
+        head = []
+    if len(head) != 3 or not all(math.isfinite(v) for v in head):
+        raise ValueError(f"--viewer must be x,y,z in cm (e.g. 0,0,75), got {text!r}")
+    return head
+
+
+def _check_args(args) -> None:
+    """One-line ValueErrors for every bad number, before anything is rendered or written."""
+    import math
+
+    if args.rank < 1:
+        raise ValueError(f"--rank must be >= 1, got {args.rank}")
+    if args.iterations < 1:
+        raise ValueError(f"--iterations must be >= 1, got {args.iterations}")
+    if not (math.isfinite(args.beta_paper) and args.beta_paper > 0):
+        raise ValueError(f"--beta-paper must be a positive finite number, got {args.beta_paper}")
+    if not (math.isfinite(args.ipd_cm) and args.ipd_cm > 0):
+        raise ValueError(f"--ipd-cm must be a positive finite distance in cm, got {args.ipd_cm}")
+    if args.spp is not None and args.spp < 1:
+        raise ValueError(f"--spp must be >= 1, got {args.spp}")
 
 
 def add_parser(subparsers):
@@ -60,26 +94,31 @@ def run(args) -> int:
     import numpy as np
 
     from .. import Display, beta_from_paper, eyes_from_head, factorize, reconstruct, save_masks, save_views
+    from .._console import progress as progress_bar
     from .._files import atomic_path, atomic_write_json
     from ..evaluation.cases import score
+    from ..factorization._common import check_size
+    from ..geometry import check_eyes
+    from ._args import check_outputs
     from ..geometry import perceived_fov_deg
     from ..plotting.style import save_figure, to_srgb
     from ..plotting.summary import plot_demo_summary
 
+    _check_args(args)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: is a file; the demo writes a folder of outputs")
     w, h = _crop(args.crop)
     display = Display.prototype().crop(w, h)
-    try:
-        head_cm = [float(v) for v in args.viewer.split(",")]
-        assert len(head_cm) == 3
-    except (ValueError, AssertionError):
-        raise ValueError(f"--viewer must be x,y,z in cm, got {args.viewer!r}") from None
+    head_cm = _viewer_cm(args.viewer)
     head = np.asarray(head_cm) / 100.0
     yaw = -float(np.degrees(np.arctan2(head[0], head[2])))
-    eyes = eyes_from_head(head, args.ipd_cm / 100.0, yaw_deg=yaw)
-    if args.rank < 1:
-        raise ValueError(f"--rank must be >= 1, got {args.rank}")
+    eyes = check_eyes(eyes_from_head(head, args.ipd_cm / 100.0, yaw_deg=yaw), name="--viewer eyes", display=display)
+    check_size(len(eyes), h, w, args.rank)             # --rank / --crop too big: fail before rendering
+    # every file the demo writes: none may be the scene file, each must be writable
+    check_outputs({"--scene": args.scene} if Path(args.scene).is_file() else {},
+                  {f"--out ({name})": out / name for name in OUTPUT_FILES})
+    out.mkdir(parents=True, exist_ok=True)
     beta = beta_from_paper(args.beta_paper, args.rank)
     stages, seconds = [], {}
 
@@ -108,9 +147,7 @@ def run(args) -> int:
     say(f"factorizing: T = {args.rank}, β_paper = {args.beta_paper:g} (lfsim β = {beta:g}), "
         f"{args.iterations} iterations, method '{args.method}' ...")
     t0 = time.perf_counter()
-    from tqdm.auto import tqdm
-
-    with tqdm(total=args.iterations, desc="factorize", unit="it", file=sys.stderr, dynamic_ncols=True) as bar:
+    with progress_bar(args.iterations, desc="factorize", unit="it") as bar:
         res = factorize(targets, eyes, display, rank=args.rank, beta=beta, iterations=args.iterations,
                         method=args.method, seed=0, callback=lambda entry: bar.update(1))
     seconds["factorize"] = time.perf_counter() - t0

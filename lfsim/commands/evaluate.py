@@ -47,7 +47,7 @@ def check_same_geometry(a, b, *, what_a: str, what_b: str) -> None:
         raise ValueError(f"{what_a} and {what_b} have different display geometry: " + "; ".join(diffs))
 
 
-def evaluate_masks(masks, views, eyes, display) -> dict:
+def evaluate_masks(masks, views, eyes, display, *, source: str | None = None) -> dict:
     """PSNR per view and overall of ``masks`` reconstructed at ``eyes`` against ``views``.
 
     Parameters
@@ -57,6 +57,10 @@ def evaluate_masks(masks, views, eyes, display) -> dict:
     eyes : (N, 3) float, metres
     display : lfsim.Display
         Geometry of the views; must match ``masks.display``.
+    source : str, optional
+        Name of the views (e.g. ``"views v.exr"``): if given, warn (:func:`lfsim._console.warn`)
+        when the targets are black or the masks' β clips them
+        (:func:`lfsim.factorization._common.target_warnings`), i.e. when the score is meaningless.
 
     Returns
     -------
@@ -68,7 +72,9 @@ def evaluate_masks(masks, views, eyes, display) -> dict:
     """
     import numpy as np
 
+    from .._console import warn
     from ..factorization import reconstruct
+    from ..factorization._common import target_warnings
     from ..masks import beta_to_paper
     from ..metrics import psnr, psnr_per_view
     from ..weights import tracked_weights
@@ -80,6 +86,9 @@ def evaluate_masks(masks, views, eyes, display) -> dict:
     if not w.any():
         raise ValueError("no ray from the views' eye points passes through both layers of the display "
                          "window: nothing to evaluate")
+    if source is not None:
+        for msg in target_warnings(views, masks.beta, w, rank=masks.rank, source=source):
+            warn(msg)
     per_view = [float(p) for p in psnr_per_view(perceived, views, beta=masks.beta, weights=w)]
     overall = float(psnr(perceived, views, beta=masks.beta, weights=w))
     return {
@@ -103,6 +112,9 @@ def format_report(result: dict, *, eyes) -> str:
 
 
 def run(args) -> int:
+    from ._args import check_outputs
+
+    check_outputs({"MASKS": args.masks, "VIEWS": args.views}, {"--json": args.json_out})
     from .. import __version__
     from .._files import atomic_write_json
     from ..io import load_masks, load_views
@@ -113,7 +125,7 @@ def run(args) -> int:
         check_same_geometry(masks.display, display, what_a=f"masks {args.masks}", what_b=f"views {args.views}")
     except ValueError as exc:
         raise ValueError(f"{exc} (the masks were not made for these views' display window)") from None
-    result = evaluate_masks(masks, views, eyes, display)
+    result = evaluate_masks(masks, views, eyes, display, source=f"views {args.views}")
     print(format_report(result, eyes=eyes))
     if args.json_out:
         atomic_write_json(args.json_out, {

@@ -11,7 +11,6 @@ B in the paper's convention (``Σ_t F_t G_t ≈ β_paper·L``, so β = B / T).
 
 from __future__ import annotations
 
-import sys
 import time
 
 __all__ = ["add_parser", "run"]
@@ -42,22 +41,30 @@ def add_parser(subparsers):
 
 
 def _check_args(args) -> None:
+    from ._args import check_outputs
+
     if args.rank < 1:
         raise ValueError(f"--rank must be >= 1, got {args.rank}")
     if args.iterations < 1:
         raise ValueError(f"--iterations must be >= 1, got {args.iterations}")
     if not (args.beta > 0 and args.beta < float("inf")):
-        raise ValueError(f"--beta must be a positive number, got {args.beta}")
+        raise ValueError(f"--beta must be a positive number (finite, > 0), got {args.beta}")
+    # before any work: an output must not replace an input, and every output must be writable
+    check_outputs({"VIEWS": args.views, "--init": args.init}, {"--out": args.out, "--metrics": args.metrics})
 
 
 def run(args) -> int:
     _check_args(args)
+    import warnings
+
     import numpy as np
-    from tqdm import tqdm
 
     from .. import __version__
     from .._files import atomic_write_json
+    from .._console import LfsimWarning, progress as progress_bar, warn
     from ..factorization import METHODS, factorize
+    from ..factorization._common import check_size, target_warnings
+    from ..weights import tracked_weights
     from ..io import load_masks, load_views, read_views_meta, save_masks
     from ..masks import beta_from_paper, beta_to_paper
     from .evaluate import METRICS_FORMAT, METRICS_VERSION, _finite, check_same_geometry, evaluate_masks
@@ -74,6 +81,10 @@ def run(args) -> int:
     beta = beta_from_paper(args.beta, T) if args.paper_beta else float(args.beta)
     views, eyes, display = load_views(args.views)
     views_meta = read_views_meta(args.views)
+    try:
+        check_size(views.shape[0], *display.shape, T)
+    except ValueError as exc:
+        raise ValueError(f"--rank {T}: {exc}") from None
 
     init = None
     if args.init:
@@ -82,8 +93,13 @@ def run(args) -> int:
         if init.rank != T:
             raise ValueError(f"--init {args.init} has rank {init.rank}, but --rank is {T}")
 
-    bar = tqdm(total=K, desc=f"factorize T={T} {args.method}", unit="it", disable=args.quiet,
-               file=sys.stderr, dynamic_ncols=True)
+    # black targets / β that clips: warn here, naming the file (the library's own, unnamed
+    # warnings of the same checks are silenced below)
+    for msg in target_warnings(views, beta, tracked_weights(eyes, display).masks, rank=T,
+                               source=f"views {args.views}"):
+        warn(msg)
+
+    bar = progress_bar(K, desc=f"factorize T={T} {args.method}", unit="it", disable=True if args.quiet else None)
 
     def progress(*cb_args):              # callback(record); callback(iteration, record) also works
         record = cb_args[-1]
@@ -97,8 +113,10 @@ def run(args) -> int:
 
     t0 = time.perf_counter()
     try:
-        result = factorize(views, eyes, display, rank=T, beta=beta, iterations=K, method=args.method,
-                           init=init, seed=args.seed, backend=args.backend, callback=progress)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="target views: ", category=LfsimWarning)
+            result = factorize(views, eyes, display, rank=T, beta=beta, iterations=K, method=args.method,
+                               init=init, seed=args.seed, backend=args.backend, callback=progress)
     except BaseException:
         bar.leave = False                # erase the bar: the error message stays one line
         raise

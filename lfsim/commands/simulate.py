@@ -7,7 +7,10 @@ Renders what eyes (or a camera) see through the simulated dual-LCD stack (:func:
 simulate`) and writes them as a views file (``lfsim.save_views``). Given ``--target VIEWS`` it
 also scores them: PSNR per view of ``perceived/β`` against the targets over constrained rays
 (β from the mask file); with only ``--target`` the views are simulated at the targets' own eyes.
-``--compare`` adds, per rung, the PSNR and its change (:func:`lfsim.stack.rung_report`).
+``--compare`` adds, per rung, the PSNR and its change (:func:`lfsim.stack.rung_report`); a
+views file holds one rung, so with ``--compare`` ``--out`` is optional and, if given, needs an
+explicit ``--model RUNG`` (the rung it holds). No output may be one of the inputs
+(:func:`lfsim.commands._args.check_outputs`, checked before any work).
 """
 
 from __future__ import annotations
@@ -54,9 +57,12 @@ def add_parser(subparsers):
                    help="implementation of the polarized rungs: Dr.Jit CPU (llvm, default), GPU (cuda) "
                         "or the numpy reference")
     p.add_argument("--target", metavar="VIEWS", help="target views to score against (and their eyes)")
-    p.add_argument("--out", "-o", metavar="PERCEIVED", help="output views file (.exr; required unless --replay)")
+    p.add_argument("--out", "-o", metavar="PERCEIVED",
+                   help="output views file (.exr) of the --model rung; required unless --replay or --compare")
     p.add_argument("--metrics", metavar="JSON", help="write PSNR per view and settings as JSON")
-    p.add_argument("--compare", action="store_true", help="with --target: PSNR of every rung (rung report)")
+    p.add_argument("--compare", action="store_true",
+                   help="with --target: PSNR of every rung (rung report, printed and in --metrics); --out "
+                        "then needs an explicit --model RUNG, the one rung whose views it holds")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress messages")
     return p
 
@@ -111,12 +117,25 @@ def run(args) -> int:
     from ..stack.ladder import DEFAULT_RUNG
     from ..stack.sampling import constrained
 
+    from ._args import check_outputs
+
     if args.replay is not None:
+        check_outputs({"RECORDING": args.replay}, {"--metrics": args.metrics})
         return _replay(args)
     if args.masks is None:
         raise ValueError("give a MASKS file (or --replay RECORDING)")
-    if args.out is None:
-        raise ValueError("--out PERCEIVED is required (the views file to write)")
+    if args.compare:
+        if args.target is None:
+            raise ValueError("--compare scores every rung against targets: give --target VIEWS")
+        if args.out is not None and args.model is None:
+            from ..stack.ladder import RUNGS
+
+            raise ValueError(f"--compare simulates every rung ({', '.join(RUNGS)}) but --out {args.out} holds "
+                             "the views of one: choose it with --model RUNG, or drop --out (the rung report "
+                             "goes to the console and --metrics)")
+    elif args.out is None:
+        raise ValueError("--out PERCEIVED is required (the views file to write; only --compare goes without)")
+    check_outputs({"MASKS": args.masks, "--target": args.target}, {"--out": args.out, "--metrics": args.metrics})
     if args.model is None:
         args.model = DEFAULT_RUNG
     masks = load_masks(args.masks)
@@ -135,17 +154,22 @@ def run(args) -> int:
     t0 = time.perf_counter()
     views = simulate(masks, eyes, masks.display, model=args.model, progress=say, backend=args.backend)
     seconds = time.perf_counter() - t0
-    save_views(args.out, np.maximum(views, 0.0), eyes, masks.display,
-               meta={"source": "lfsim simulate", "masks": str(args.masks), "model": args.model,
-                     "beta": masks.beta})
-    say(f"wrote {args.out} ({seconds:.2f} s)")
-    record = {"masks": str(args.masks), "model": args.model, "views": eyes.shape[0], "beta": masks.beta,
+    if args.out is not None:
+        save_views(args.out, np.maximum(views, 0.0), eyes, masks.display,
+                   meta={"source": "lfsim simulate", "masks": str(args.masks), "model": args.model,
+                         "beta": masks.beta})
+        say(f"wrote {args.out} ({seconds:.2f} s)")
+    record = {"masks": str(args.masks), "out": None if args.out is None else str(args.out), "model": args.model, "views": eyes.shape[0], "beta": masks.beta,
               "seconds": seconds, "eyes_m": eyes.tolist(),
               "mean_perceived": float(views.mean())}
     if targets is not None:
+        from .._console import warn
+        from ..factorization._common import target_warnings
         from ..metrics import psnr, psnr_per_view
 
         w = constrained(masks.display, eyes)
+        for msg in target_warnings(targets, masks.beta, w, rank=masks.rank, source=f"--target {args.target}"):
+            warn(msg)
         per = psnr_per_view(views, targets, beta=masks.beta, weights=w)
         record["psnr_db_per_view"] = [float(x) for x in per]
         record["psnr_db"] = float(psnr(views, targets, beta=masks.beta, weights=w))

@@ -6,13 +6,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._console import warn
 from ..geometry import Display, check_eyes
 from ..masks import Masks
 
-__all__ = ["Problem", "FactorizeResult", "prepare", "random_init", "INIT_RANGE"]
+__all__ = ["Problem", "FactorizeResult", "prepare", "random_init", "INIT_RANGE", "estimate_bytes",
+           "check_size", "target_warnings", "BLACK_LEVEL"]
 
 #: Seeded random initialisation: F and G i.i.d. uniform on this interval (float32).
 INIT_RANGE = (0.1, 1.0)
+
+#: Targets whose brightest constrained value is below this (one 8-bit step of a display,
+#: linear) are black: the masks come out black and any PSNR against them is meaningless.
+BLACK_LEVEL = 1.0 / 255.0
+
+#: Host memory of tracing and compiling the core's kernels per sub-frame and unrolled view,
+#: bytes. Measured (peak RSS, LLVM backend, 16x12 window, 2 views): +17 MiB from T = 2 to 16,
+#: +77 MiB to T = 64, i.e. about 0.6 MiB per T and view; rounded up. The kernels unroll the
+#: 3T values of a texel and (up to ``UNROLL_VIEWS``) the views, so their size grows with both.
+KERNEL_BYTES_PER_RANK_VIEW = 1 << 20
 
 
 @dataclass
@@ -89,6 +101,107 @@ def random_init(rank: int, shape, seed: int):
     return front, rear
 
 
+def estimate_bytes(N: int, H: int, W: int, rank: int) -> int:
+    """Estimated peak memory of one ``"exact"`` factorization, bytes (the core's big buffers).
+
+    With ``C = 3T`` values per texel, layer packets of ``PL = next_pow2(C)`` and ray packets
+    of ``PR = next_pow2(C + 3)`` float32 (:class:`lfsim.factorization.exact.ExactCore`):
+
+    * device: front and rear packed layers, old and new during an update, ``4·HW·PL``; per-ray
+      packets (front samples, rear samples, the next front samples) ``3·N·HW·PR``; the
+      ``W g βL / T`` packets, βL, weights and 1/β² per ray ``9·N·HW``;
+    * host: views and βL ``6·N·HW``, β per ray ``N·HW``, initial, downloaded and returned
+      masks ``18·T·HW``;
+    * kernels: tracing and LLVM compilation, :data:`KERNEL_BYTES_PER_RANK_VIEW` per sub-frame
+      and unrolled view (the texel pass unrolls at most ``UNROLL_VIEWS`` views).
+
+    All counts are float32 (4 bytes). The paper-shader method has buffers of the same sizes.
+    """
+    from ._jit import next_pow2
+
+    N, H, W, T = int(N), int(H), int(W), int(rank)
+    HW, C = H * W, 3 * T
+    PL, PR = next_pow2(C), next_pow2(C + 3)
+    device = 4 * (4 * HW * PL + 3 * N * HW * PR + 9 * N * HW)
+    host = 4 * (7 * N * HW + 18 * T * HW)
+    kernels = KERNEL_BYTES_PER_RANK_VIEW * T * min(N, 8)
+    return device + host + kernels
+
+
+def check_size(N: int, H: int, W: int, rank: int) -> None:
+    """ValueError (one line) if a rank-``rank`` factorization of N views of WxH cannot fit in memory.
+
+    Uses :func:`estimate_bytes` and :func:`lfsim._memory.check_allocation`; the message also
+    names the largest rank that fits.
+    """
+    from .._memory import MAX_FRACTION, available_bytes, check_allocation
+
+    try:
+        check_allocation(estimate_bytes(N, H, W, rank), f"rank {rank} for {N} views of {W}x{H}")
+    except ValueError as exc:
+        limit = MAX_FRACTION * available_bytes()
+        lo, hi = 0, int(rank)                    # largest rank in [0, rank) whose estimate fits
+        while lo < hi:
+            mid = (lo + hi + 1) // 2
+            if estimate_bytes(N, H, W, mid) <= limit:
+                lo = mid
+            else:
+                hi = mid - 1
+        hint = f" (at most rank {lo} fits)" if lo >= 1 else " (even rank 1 does not fit: use a smaller window)"
+        raise ValueError(f"{exc}{hint}") from None
+
+
+def target_warnings(views, beta, mask, *, rank: int, source: str = "target views") -> list[str]:
+    """Why a factorization of these targets will be meaningless or lossy (empty list: fine).
+
+    * **black targets**: the brightest value on the constrained rays is below
+      :data:`BLACK_LEVEL` (a scene without an emitter renders exactly 0): the masks come out
+      black and the PSNR (often ``inf`` dB) says nothing;
+    * **β that clips**: the stack shows ``R = (1/T) Σ_t F_t G_t ∈ [0, 1]`` (both layers at most
+      fully open), and the targets are ``β·L``; where ``β·L > 1`` the target cannot be shown.
+      The message gives the fraction of constrained target values (all channels) that clip,
+      and the largest β that shows them all.
+
+    Parameters
+    ----------
+    views : (N, H, W, 3) float32, linear
+    beta : float or (N, H, W) array
+        Perceived brightness (lfsim convention: ``paper β = β·T``).
+    mask : (N, H, W) bool
+        Constrained rays.
+    rank : int
+        Sub-frames T (only for the paper-convention β in the message).
+    source : str
+        How the messages name the targets, e.g. ``"views views.exr"``.
+    """
+    msgs = []
+    mask = np.asarray(mask, dtype=bool)
+    if not mask.any():
+        return msgs
+    L = np.asarray(views)[mask]                               # (n, 3)
+    peak = float(L.max())
+    if peak < BLACK_LEVEL:
+        what = "all zero" if peak == 0 else f"black (brightest value {peak:.3g} < 1/255)"
+        msgs.append(f"{source}: the targets are {what} on the {int(mask.sum())} constrained rays (a scene "
+                    "without an emitter?): the masks will be black and the PSNR is meaningless")
+        return msgs
+    b = np.broadcast_to(np.asarray(beta, dtype=np.float64), mask.shape)[mask][:, None]
+    bl = b * L
+    clip = bl > 1.0
+    if clip.any():
+        frac = float(clip.mean())
+        if np.ndim(beta) == 0:
+            bv = float(beta)
+            what = f"beta = {bv:.4g} (paper beta = {bv * rank:.4g} at T = {rank})"
+            fix = f"beta <= {1.0 / peak:.4g} (paper beta <= {rank / peak:.4g}) shows them all"
+        else:
+            what = f"the per-ray beta (up to {float(b.max()):.4g})"
+            fix = "lower beta where the targets are bright"
+        msgs.append(f"{source}: {what} asks for beta*L up to {float(bl.max()):.4g}, but the stack shows at most 1 "
+                    f"(both layers fully open): {frac:.1%} of the constrained target values will clip; {fix}")
+    return msgs
+
+
 def _check_layer(a, name, rank, H, W):
     a = np.asarray(a)
     if a.ndim != 4 or a.shape != (rank, H, W, 3):
@@ -136,6 +249,7 @@ def prepare(views, eyes, display, *, rank, beta, iterations, init=None, seed=0, 
     if isinstance(iterations, bool) or int(iterations) != iterations or iterations < 0:
         raise ValueError(f"iterations must be an integer >= 0, got {iterations!r}")
     N = v.shape[0]
+    check_size(N, H, W, rank)                  # before any rank-sized buffer (the random init)
     b = np.asarray(beta, dtype=np.float64)
     try:
         bb = np.broadcast_to(b, (N, H, W)).astype(np.float32)
@@ -167,6 +281,8 @@ def prepare(views, eyes, display, *, rank, beta, iterations, init=None, seed=0, 
         mask = geo & user_mask
     if not (np.isfinite(eps) and eps >= 0):
         raise ValueError(f"eps must be finite and >= 0, got {eps!r}")
+    for msg in target_warnings(v, beta_scalar if beta_scalar is not None else bb, mask, rank=rank):
+        warn(msg, stacklevel=3)
     if init is None:
         front0, rear0 = random_init(rank, (H, W), seed) if draw_init else (None, None)
     else:

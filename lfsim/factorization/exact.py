@@ -30,7 +30,8 @@ import time
 import numpy as np
 
 from ..masks import Masks
-from ._common import FactorizeResult, Problem, prepare
+from ..geometry import Display
+from ._common import FactorizeResult, Problem, check_size, prepare
 from ._jit import backend as _backend
 from ._jit import next_pow2
 from ._tables import build_tables
@@ -759,6 +760,8 @@ class Factorizer:
         if isinstance(rank, bool) or int(rank) != rank or rank < 1:
             raise ValueError(f"rank must be an integer >= 1, got {rank!r}")
         _backend(backend)                                   # unknown / unavailable backend: fail now
+        if isinstance(display, Display):
+            check_size(int(n_views), *display.shape, int(rank))   # too big for memory: fail now
         self.display, self.rank, self.n_views = display, int(rank), int(n_views)
         self.backend, self.clamp, self.eps, self.history_psnr = backend, bool(clamp), float(eps), history_psnr
         self.core: ExactCore | None = None
