@@ -2,6 +2,7 @@
 
 import json
 import os
+from pathlib import Path
 
 import numpy as np
 import OpenImageIO as oiio
@@ -105,6 +106,63 @@ def test_views_file_is_plain_multipart_exr(tmp_path, rng, small_display):
         assert np.array_equal(pix, v[i])
     assert parts[0][0].getattribute("lfsim:format") == "lfsim-views"
     assert parts[0][0].getattribute("lfsim:version") == 1
+
+
+def _exr_headers(path):
+    """Raw OpenEXR part headers ({attribute name: (type name, bytes)}), parsed from the file's
+    bytes per the OpenEXR file layout (magic, version, headers each ended by a NUL byte, the
+    multi-part header list ended by an empty header): independent of OpenImageIO and lfsim."""
+    import struct
+
+    b = Path(path).read_bytes()
+    assert b[:4] == b"\x76\x2f\x31\x01"
+    multipart = bool(struct.unpack("<I", b[4:8])[0] & 0x1000)
+    i, headers = 8, []
+    while True:
+        h = {}
+        while b[i] != 0:
+            j = b.index(b"\0", i)
+            name = b[i:j].decode()
+            k = b.index(b"\0", j + 1)
+            typ = b[j + 1:k].decode()
+            size = struct.unpack("<i", b[k + 1:k + 5])[0]
+            h[name] = (typ, b[k + 5:k + 5 + size])
+            i = k + 5 + size
+        i += 1
+        headers.append(h)
+        if not multipart or b[i] == 0:
+            return headers
+
+
+def _stringvector(raw):
+    out, i = [], 0
+    while i < len(raw):
+        n = int.from_bytes(raw[i:i + 4], "little")
+        out.append(raw[i + 4:i + 4 + n].decode())
+        i += 4 + n
+    return out
+
+
+@pytest.mark.parametrize("eyes, names", [
+    (lfsim.eyes_from_head([0.0, 0.0, 0.75]), ["left", "right"]),                 # a stereo pair
+    (lfsim.eyes_from_head([0.0, 0.0, 0.75])[::-1], ["right", "left"]),           # stored right first
+    (np.array([[0.0, 0.0, 0.7], [0.0, 0.02, 0.7], [0.01, 0.0, 0.6]]), ["view0000", "view0001", "view0002"]),
+])
+def test_views_file_has_openexr_multiview_attributes(tmp_path, rng, small_display, eyes, names):
+    """Stereo-aware tools read the OpenEXR multi-view convention: a ``view`` string attribute in
+    each part's header and the ``multiView`` string vector listing all views."""
+    n = len(names)
+    p = lfsim.save_views(tmp_path / "v.exr", _views(rng, small_display, n=n), eyes, small_display)
+    for i, (spec, _) in enumerate(_read_all(p)):                               # OpenImageIO's view
+        assert spec.getattribute("view") == names[i]
+        assert tuple(spec.getattribute("multiView")) == tuple(names)
+    headers = _exr_headers(p)                                                  # the file's bytes
+    assert len(headers) == n
+    for i, h in enumerate(headers):
+        assert h["view"] == ("string", names[i].encode())
+        assert h["multiView"][0] == "stringvector" and _stringvector(h["multiView"][1]) == names
+        assert h["name"] == ("string", f"view/{i:04d}".encode())
+    assert np.array_equal(lfsim.load_views(p)[1], eyes)                        # still reads back
 
 
 @pytest.mark.parametrize("compression", io.LOSSLESS_COMPRESSIONS)

@@ -151,6 +151,12 @@ def check_size(N: int, H: int, W: int, rank: int) -> None:
         raise ValueError(f"{exc}{hint}") from None
 
 
+#: (kind, scalar β or None, views shape, rank) of the target warnings :func:`prepare` has issued
+#: in this process: each is issued once (a live loop or a sweep of one setup factorizes again
+#: and again with the same β and shapes).
+_WARNED: set = set()
+
+
 def target_warnings(views, beta, mask, *, rank: int, source: str = "target views") -> list[str]:
     """Why a factorization of these targets will be meaningless or lossy (empty list: fine).
 
@@ -173,6 +179,21 @@ def target_warnings(views, beta, mask, *, rank: int, source: str = "target views
         Sub-frames T (only for the paper-convention β in the message).
     source : str
         How the messages name the targets, e.g. ``"views views.exr"``.
+
+    Returns
+    -------
+    list of str
+        One-line messages, each starting with ``source``.
+    """
+    return [msg for _, msg in _target_issues(views, beta, mask, rank=rank, source=source)]
+
+
+def _target_issues(views, beta, mask, *, rank: int, source: str = "target views",
+                   gain=None) -> list[tuple[str, str]]:
+    """:func:`target_warnings` as ``(kind, message)`` pairs, kind ``"black"`` or ``"clip"``.
+
+    With a known per-ray ``gain`` g (``factorize(ray_gain=...)``) the panel shows ``g·R <= g``,
+    so a target value clips where ``β·L > g``.
     """
     msgs = []
     mask = np.asarray(mask, dtype=bool)
@@ -182,23 +203,25 @@ def target_warnings(views, beta, mask, *, rank: int, source: str = "target views
     peak = float(L.max())
     if peak < BLACK_LEVEL:
         what = "all zero" if peak == 0 else f"black (brightest value {peak:.3g} < 1/255)"
-        msgs.append(f"{source}: the targets are {what} on the {int(mask.sum())} constrained rays (a scene "
-                    "without an emitter?): the masks will be black and the PSNR is meaningless")
+        msgs.append(("black", f"{source}: the targets are {what} on the {int(mask.sum())} constrained rays (a scene "
+                    "without an emitter?): the masks will be black and the PSNR is meaningless"))
         return msgs
     b = np.broadcast_to(np.asarray(beta, dtype=np.float64), mask.shape)[mask][:, None]
     bl = b * L
-    clip = bl > 1.0
+    top = 1.0 if gain is None else np.asarray(gain, dtype=np.float64)[mask]
+    clip = bl > top
     if clip.any():
         frac = float(clip.mean())
         if np.ndim(beta) == 0:
             bv = float(beta)
             what = f"beta = {bv:.4g} (paper beta = {bv * rank:.4g} at T = {rank})"
-            fix = f"beta <= {1.0 / peak:.4g} (paper beta <= {rank / peak:.4g}) shows them all"
+            fix = (f"beta <= {1.0 / peak:.4g} (paper beta <= {rank / peak:.4g}) shows them all" if gain is None
+                   else "lower beta")
         else:
             what = f"the per-ray beta (up to {float(b.max()):.4g})"
             fix = "lower beta where the targets are bright"
-        msgs.append(f"{source}: {what} asks for beta*L up to {float(bl.max()):.4g}, but the stack shows at most 1 "
-                    f"(both layers fully open): {frac:.1%} of the constrained target values will clip; {fix}")
+        msgs.append(("clip", f"{source}: {what} asks for beta*L up to {float(bl.max()):.4g}, but the stack shows at most "
+                    f"{'1' if gain is None else 'the ray gain'} (both layers fully open): {frac:.1%} of the constrained target values will clip; {fix}"))
     return msgs
 
 
@@ -281,8 +304,11 @@ def prepare(views, eyes, display, *, rank, beta, iterations, init=None, seed=0, 
         mask = geo & user_mask
     if not (np.isfinite(eps) and eps >= 0):
         raise ValueError(f"eps must be finite and >= 0, got {eps!r}")
-    for msg in target_warnings(v, beta_scalar if beta_scalar is not None else bb, mask, rank=rank):
-        warn(msg, stacklevel=3)
+    for kind, msg in _target_issues(v, beta_scalar if beta_scalar is not None else bb, mask, rank=rank, gain=gain):
+        key = (kind, beta_scalar, v.shape, rank)
+        if key not in _WARNED:                 # a live loop factorizes every frame: warn once
+            _WARNED.add(key)
+            warn(msg, stacklevel=3)
     if init is None:
         front0, rear0 = random_init(rank, (H, W), seed) if draw_init else (None, None)
     else:
