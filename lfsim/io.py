@@ -3,7 +3,9 @@
 Two OpenEXR formats, read and written with OpenImageIO, float32 (bit-exact round trip):
 
 * **views file** (``"lfsim-views"``): N linear RGB target views, one EXR part per view, plus the
-  eye point of each view and the display geometry (:func:`save_views`, :func:`load_views`).
+  eye point of each view and the display geometry (:func:`save_views`, :func:`load_views`);
+  each part carries the OpenEXR multi-view attributes ``view`` and ``multiView``
+  (:func:`view_names`: ``left``/``right`` for a stereo pair) for stereo-aware tools.
 * **mask file** (``"lfsim-masks"``): the T front and T rear transmittance masks, one EXR part
   per panel and sub-frame in playback order, plus everything needed to show or simulate them
   (:func:`save_masks`, :func:`load_masks`). The simulator and the hardware driver read this one

@@ -123,6 +123,26 @@ def test_out_that_is_a_folder_is_refused(files, capsys):
     assert not (files["tmp"] / "m.json").exists()
 
 
+def test_unwritable_outputs_are_refused(files, capsys, monkeypatch):
+    """Read-only file / folder (simulated: the tests may run as root, for whom every file is
+    writable): refused before work, naming the flag and the path."""
+    import lfsim.commands._args as args_mod
+
+    t = files["tmp"]
+    ro_file, ro_dir = t / "ro.json", t / "ro"
+    ro_file.write_text("{}")
+    ro_dir.mkdir()
+    real = os.access
+    monkeypatch.setattr(args_mod.os, "access",
+                        lambda p, mode: False if os.fspath(p) in (str(ro_file), str(ro_dir)) else real(p, mode))
+    out = t / "o.exr"
+    assert main(_fz(files["vpath"], out, "--metrics", str(ro_file))) == 2
+    assert f"--metrics {ro_file}: the file exists and is read-only" in _err(capsys)
+    assert main(_fz(files["vpath"], ro_dir / "sub" / "o.exr")) == 2
+    assert f"--out {ro_dir / 'sub' / 'o.exr'}: the folder {ro_dir} is not writable" in _err(capsys)
+    assert not out.exists() and not (ro_dir / "sub").exists()
+
+
 # --------------------------------------------------------------------------- case 2: black targets
 def test_factorize_of_black_views_warns_naming_the_file(files, capsys):
     out = files["tmp"] / "o.exr"

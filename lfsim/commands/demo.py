@@ -98,11 +98,10 @@ def run(args) -> int:
     from .._files import atomic_path, atomic_write_json
     from ..evaluation.cases import score
     from ..factorization._common import check_size
-    from ..geometry import check_eyes
-    from ._args import check_outputs
-    from ..geometry import perceived_fov_deg
+    from ..geometry import check_eyes, perceived_fov_deg
     from ..plotting.style import save_figure, to_srgb
     from ..plotting.summary import plot_demo_summary
+    from ._args import check_outputs
 
     _check_args(args)
     out = Path(args.out)

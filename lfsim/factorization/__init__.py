@@ -91,6 +91,21 @@ def factorize(views, eyes, display: Display, *, rank: int, beta, iterations: int
     -------
     FactorizeResult
         ``.masks`` (:class:`lfsim.Masks`), ``.history`` (per-iteration dicts), ``.initial_energy``.
+
+    Raises
+    ------
+    ValueError
+        Bad input (one line naming the argument and its valid range), or a problem whose
+        estimated memory (:func:`lfsim.factorization._common.estimate_bytes`) exceeds 80 % of
+        the available memory; checked before anything rank-sized is allocated.
+
+    Warns
+    -----
+    LfsimWarning
+        The targets are black on the constrained rays (the masks and the PSNR are meaningless),
+        or ``β·L > 1`` somewhere (the stack shows at most 1: those values clip); the message
+        gives the fraction that clips and the largest β that shows all. Once per β, views shape
+        and rank in a process.
     """
     impl = METHODS.get(method)
     if impl is None:

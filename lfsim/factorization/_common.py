@@ -196,31 +196,41 @@ def _target_issues(views, beta, mask, *, rank: int, source: str = "target views"
     so a target value clips where ``β·L > g``.
     """
     msgs = []
+    views = np.asarray(views)
     mask = np.asarray(mask, dtype=bool)
     if not mask.any():
         return msgs
-    L = np.asarray(views)[mask]                               # (n, 3)
-    peak = float(L.max())
+    # one view at a time: temporaries of one view, not of the whole (N, H, W, 3) stack
+    beta_b = np.broadcast_to(np.asarray(beta, dtype=np.float64), mask.shape)
+    gain_b = None if gain is None else np.broadcast_to(np.asarray(gain, dtype=np.float64), views.shape)
+    peak, bl_max, n_clip, n_vals = 0.0, 0.0, 0, 0
+    for i in range(views.shape[0]):
+        m = mask[i]
+        if not m.any():
+            continue
+        L = views[i][m]                                       # (n, 3)
+        bl = beta_b[i][m][:, None] * L
+        top = 1.0 if gain_b is None else gain_b[i][m]
+        peak = max(peak, float(L.max()))
+        bl_max = max(bl_max, float(bl.max()))
+        n_clip += int(np.count_nonzero(bl > top))
+        n_vals += bl.size
     if peak < BLACK_LEVEL:
         what = "all zero" if peak == 0 else f"black (brightest value {peak:.3g} < 1/255)"
         msgs.append(("black", f"{source}: the targets are {what} on the {int(mask.sum())} constrained rays (a scene "
                     "without an emitter?): the masks will be black and the PSNR is meaningless"))
         return msgs
-    b = np.broadcast_to(np.asarray(beta, dtype=np.float64), mask.shape)[mask][:, None]
-    bl = b * L
-    top = 1.0 if gain is None else np.asarray(gain, dtype=np.float64)[mask]
-    clip = bl > top
-    if clip.any():
-        frac = float(clip.mean())
+    if n_clip:
+        frac = n_clip / n_vals
         if np.ndim(beta) == 0:
             bv = float(beta)
             what = f"beta = {bv:.4g} (paper beta = {bv * rank:.4g} at T = {rank})"
             fix = (f"beta <= {1.0 / peak:.4g} (paper beta <= {rank / peak:.4g}) shows them all" if gain is None
                    else "lower beta")
         else:
-            what = f"the per-ray beta (up to {float(b.max()):.4g})"
+            what = f"the per-ray beta (up to {float(beta_b[mask].max()):.4g})"
             fix = "lower beta where the targets are bright"
-        msgs.append(("clip", f"{source}: {what} asks for beta*L up to {float(bl.max()):.4g}, but the stack shows at most "
+        msgs.append(("clip", f"{source}: {what} asks for beta*L up to {bl_max:.4g}, but the stack shows at most "
                     f"{'1' if gain is None else 'the ray gain'} (both layers fully open): {frac:.1%} of the constrained target values will clip; {fix}"))
     return msgs
 
@@ -238,11 +248,14 @@ def _check_layer(a, name, rank, H, W):
 
 
 def prepare(views, eyes, display, *, rank, beta, iterations, init=None, seed=0, weights=None,
-            ray_gain=None, eps=1e-9, clamp=True, draw_init=True) -> Problem:
+            ray_gain=None, eps=1e-9, clamp=True, draw_init=True, check_memory=True) -> Problem:
     """Validate and normalise the arguments of :func:`lfsim.factorize` (ValueError on bad input).
 
     ``draw_init=False`` with ``init=None`` skips the random initialisation (``front0`` and
     ``rear0`` are None): for a caller that continues from layers it already holds.
+    ``check_memory=False`` skips the size guard (:func:`check_size`): for a caller whose core
+    of these shapes already exists (its buffers would be counted twice). Black targets and a β
+    that clips are warned about (:func:`target_warnings`, once per β, shape and rank).
     """
     from ..weights import Weights, tracked_weights
 
@@ -272,7 +285,8 @@ def prepare(views, eyes, display, *, rank, beta, iterations, init=None, seed=0, 
     if isinstance(iterations, bool) or int(iterations) != iterations or iterations < 0:
         raise ValueError(f"iterations must be an integer >= 0, got {iterations!r}")
     N = v.shape[0]
-    check_size(N, H, W, rank)                  # before any rank-sized buffer (the random init)
+    if check_memory:
+        check_size(N, H, W, rank)              # before any rank-sized buffer (the random init)
     b = np.asarray(beta, dtype=np.float64)
     try:
         bb = np.broadcast_to(b, (N, H, W)).astype(np.float32)

@@ -780,7 +780,8 @@ class Factorizer:
             raise ValueError("init='previous' needs an earlier call of this Factorizer")
         prob = prepare(views, eyes, self.display, rank=self.rank, beta=beta, iterations=iterations,
                        init=None if previous else init, seed=seed, weights=weights, ray_gain=ray_gain,
-                       eps=self.eps, clamp=self.clamp, draw_init=not previous)
+                       eps=self.eps, clamp=self.clamp, draw_init=not previous,
+                       check_memory=self.core is None)   # later calls reuse the core's buffers
         if prob.N != self.n_views:
             raise ValueError(f"this Factorizer was built for {self.n_views} views, got {prob.N}")
         core = self.core
