@@ -97,7 +97,7 @@ def run(args) -> int:
     from .._console import progress as progress_bar
     from .._files import atomic_path, atomic_write_json
     from ..evaluation.cases import score
-    from ..factorization._common import check_size
+    from ..factorization import check_size
     from ..geometry import check_eyes, perceived_fov_deg
     from ..plotting.style import save_figure, to_srgb
     from ..plotting.summary import plot_demo_summary

@@ -60,7 +60,7 @@ def evaluate_masks(masks, views, eyes, display, *, source: str | None = None) ->
     source : str, optional
         Name of the views (e.g. ``"views v.exr"``): if given, warn (:func:`lfsim._console.warn`)
         when the targets are black or the masks' β clips them
-        (:func:`lfsim.factorization._common.target_warnings`), i.e. when the score is meaningless.
+        (:func:`lfsim.factorization.target_warnings`), i.e. when the score is meaningless.
 
     Returns
     -------
@@ -73,8 +73,7 @@ def evaluate_masks(masks, views, eyes, display, *, source: str | None = None) ->
     import numpy as np
 
     from .._console import warn
-    from ..factorization import reconstruct
-    from ..factorization._common import target_warnings
+    from ..factorization import reconstruct, target_warnings
     from ..masks import beta_to_paper
     from ..metrics import psnr, psnr_per_view
     from ..weights import tracked_weights

@@ -62,8 +62,7 @@ def run(args) -> int:
     from .. import __version__
     from .._files import atomic_write_json
     from .._console import LfsimWarning, progress as progress_bar, warn
-    from ..factorization import METHODS, factorize
-    from ..factorization._common import check_size, target_warnings
+    from ..factorization import METHODS, check_size, factorize, target_warnings
     from ..weights import tracked_weights
     from ..io import load_masks, load_views, read_views_meta, save_masks
     from ..masks import beta_from_paper, beta_to_paper

@@ -164,7 +164,7 @@ def run(args) -> int:
               "mean_perceived": float(views.mean())}
     if targets is not None:
         from .._console import warn
-        from ..factorization._common import target_warnings
+        from ..factorization import target_warnings
         from ..metrics import psnr, psnr_per_view
 
         w = constrained(masks.display, eyes)

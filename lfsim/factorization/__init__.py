@@ -25,14 +25,14 @@ import numpy as np
 
 from ..geometry import Display, check_eyes
 from ..masks import Masks
-from ._common import INIT_RANGE, FactorizeResult, prepare
+from ._common import INIT_RANGE, FactorizeResult, check_size, estimate_bytes, prepare, target_warnings
 from . import exact as _exact
 from . import paper_shader as _paper_shader
 from .compare import compare_methods
 from .exact import Factorizer, RayOperator
 
 __all__ = ["factorize", "Factorizer", "FactorizeResult", "METHODS", "reconstruct", "compare_methods",
-           "INIT_RANGE"]
+           "INIT_RANGE", "estimate_bytes", "check_size", "target_warnings"]
 
 #: name -> implementation ``run(problem, *, backend, callback, history_psnr) -> FactorizeResult``
 METHODS = {
@@ -96,7 +96,7 @@ def factorize(views, eyes, display: Display, *, rank: int, beta, iterations: int
     ------
     ValueError
         Bad input (one line naming the argument and its valid range), or a problem whose
-        estimated memory (:func:`lfsim.factorization._common.estimate_bytes`) exceeds 80 % of
+        estimated memory (:func:`estimate_bytes`) exceeds 80 % of
         the available memory; checked before anything rank-sized is allocated.
 
     Warns
