@@ -63,9 +63,9 @@ def run(args) -> int:
     from .._files import atomic_write_json
     from .._console import LfsimWarning, progress as progress_bar, warn
     from ..factorization import METHODS, check_size, factorize, target_warnings
-    from ..weights import tracked_weights
     from ..io import load_masks, load_views, read_views_meta, save_masks
     from ..masks import beta_from_paper, beta_to_paper
+    from ..weights import tracked_weights
     from .evaluate import METRICS_FORMAT, METRICS_VERSION, _finite, check_same_geometry, evaluate_masks
 
     if args.method not in METHODS:
