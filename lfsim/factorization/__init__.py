@@ -25,14 +25,14 @@ import numpy as np
 
 from ..geometry import Display, check_eyes
 from ..masks import Masks
-from ._common import INIT_RANGE, FactorizeResult, prepare
+from ._common import INIT_RANGE, FactorizeResult, check_size, estimate_bytes, prepare, target_warnings
 from . import exact as _exact
 from . import paper_shader as _paper_shader
 from .compare import compare_methods
 from .exact import Factorizer, RayOperator
 
 __all__ = ["factorize", "Factorizer", "FactorizeResult", "METHODS", "reconstruct", "compare_methods",
-           "INIT_RANGE"]
+           "INIT_RANGE", "estimate_bytes", "check_size", "target_warnings"]
 
 #: name -> implementation ``run(problem, *, backend, callback, history_psnr) -> FactorizeResult``
 METHODS = {
@@ -91,6 +91,21 @@ def factorize(views, eyes, display: Display, *, rank: int, beta, iterations: int
     -------
     FactorizeResult
         ``.masks`` (:class:`lfsim.Masks`), ``.history`` (per-iteration dicts), ``.initial_energy``.
+
+    Raises
+    ------
+    ValueError
+        Bad input (one line naming the argument and its valid range), or a problem whose
+        estimated memory (:func:`estimate_bytes`) exceeds 80 % of
+        the available memory; checked before anything rank-sized is allocated.
+
+    Warns
+    -----
+    LfsimWarning
+        The targets are black on the constrained rays (the masks and the PSNR are meaningless),
+        or ``β·L > 1`` somewhere (the stack shows at most 1: those values clip); the message
+        gives the fraction that clips and the largest β that shows all. Once per β, views shape
+        and rank in a process.
     """
     impl = METHODS.get(method)
     if impl is None:

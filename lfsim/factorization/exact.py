@@ -30,7 +30,8 @@ import time
 import numpy as np
 
 from ..masks import Masks
-from ._common import FactorizeResult, Problem, prepare
+from ..geometry import Display
+from ._common import FactorizeResult, Problem, check_size, prepare
 from ._jit import backend as _backend
 from ._jit import next_pow2
 from ._tables import build_tables
@@ -759,6 +760,8 @@ class Factorizer:
         if isinstance(rank, bool) or int(rank) != rank or rank < 1:
             raise ValueError(f"rank must be an integer >= 1, got {rank!r}")
         _backend(backend)                                   # unknown / unavailable backend: fail now
+        if isinstance(display, Display):
+            check_size(int(n_views), *display.shape, int(rank))   # too big for memory: fail now
         self.display, self.rank, self.n_views = display, int(rank), int(n_views)
         self.backend, self.clamp, self.eps, self.history_psnr = backend, bool(clamp), float(eps), history_psnr
         self.core: ExactCore | None = None
@@ -777,7 +780,8 @@ class Factorizer:
             raise ValueError("init='previous' needs an earlier call of this Factorizer")
         prob = prepare(views, eyes, self.display, rank=self.rank, beta=beta, iterations=iterations,
                        init=None if previous else init, seed=seed, weights=weights, ray_gain=ray_gain,
-                       eps=self.eps, clamp=self.clamp, draw_init=not previous)
+                       eps=self.eps, clamp=self.clamp, draw_init=not previous,
+                       check_memory=self.core is None)   # later calls reuse the core's buffers
         if prob.N != self.n_views:
             raise ValueError(f"this Factorizer was built for {self.n_views} views, got {prob.N}")
         core = self.core
