@@ -45,3 +45,19 @@ def test_cli_render_refuses_it_in_one_line(tmp_path):
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
     assert "from the front layer; eyes need z >= 3.30 cm" in r.stderr
     assert not (tmp_path / "v.exr").exists()
+
+
+def test_cli_render_out_checked_before_rendering(tmp_path):
+    (tmp_path / "folder.exr").mkdir()
+    r = subprocess.run([sys.executable, "-m", "lfsim", "render", "plane", "--eye-cm", "0,0,75", "--crop", "32,24",
+                        "--out", str(tmp_path / "folder.exr")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert "--out" in r.stderr and "is a folder" in r.stderr
+    from lfsim.render import resolve_scene
+
+    scene = resolve_scene("plane")
+    before = scene.read_bytes()
+    r = subprocess.run([sys.executable, "-m", "lfsim", "render", "plane", "--eye-cm", "0,0,75", "--crop", "32,24",
+                        "--out", str(scene)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "refusing to overwrite an input" in r.stderr, r.stderr
+    assert scene.read_bytes() == before

@@ -202,6 +202,9 @@ def run(args) -> int:
     if args.noise_db is not None and not (args.noise_db > 0 and args.noise_db < float("inf")):
         raise ValueError(f"--noise-db must be a positive number of dB, got {args.noise_db}")
     sf = load_scene_file(args.scene)
+    from ._args import check_outputs
+
+    check_outputs({"SCENE": sf.path, **{f"asset {a.name}": a for a in sf.assets}}, {"--out": args.out})
     params = dict(args.set)
     sf.check_params(params)                       # fail before any rendering
     select_variant(args.variant)
