@@ -54,6 +54,10 @@ def main(argv: list[str] | None = None) -> int:
     install_cli_warnings(args.command)
     try:
         return int(args._run(args) or 0)
+    except BrokenPipeError:                # `lfsim figures --list | head`: the reader left
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # no second error while Python flushes stdout
+        return 141
     except (ValueError, FileNotFoundError, OSError) as exc:
         print(f"lfsim {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2

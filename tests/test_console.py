@@ -53,3 +53,15 @@ def test_lfsim_warning_is_a_user_warning():
     with pytest.warns(LfsimWarning, match="clips"):
         warn("beta clips")
     assert issubclass(LfsimWarning, UserWarning)
+
+
+def test_closed_pipe_is_silent():
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "lfsim", "figures", "--list"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()                      # the reader is gone before lfsim writes (like `| head`)
+    with proc.stderr:
+        err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) in (0, 141) and err == "", err
