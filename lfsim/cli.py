@@ -17,10 +17,18 @@ __all__ = ["main", "COMMANDS"]
 COMMANDS = ["render", "factorize", "evaluate", "simulate", "panel", "drive", "figures", "demo", "cache"]
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with lfsim's one-line errors: ``lfsim render: error: ... (lfsim render --help)``."""
+
+    def error(self, message):
+        print(f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
-    parser = argparse.ArgumentParser(prog="lfsim", description="Head-tracked compressive light field display toolkit.")
+    parser = _Parser(prog="lfsim", description="Head-tracked compressive light field display toolkit.")
     parser.add_argument("--version", action="version", version=f"lfsim {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:

@@ -65,3 +65,13 @@ def test_closed_pipe_is_silent():
     with proc.stderr:
         err = proc.stderr.read().decode()
     assert proc.wait(timeout=120) in (0, 141) and err == "", err
+
+
+@pytest.mark.parametrize("argv", [["render", "plane", "--views", "0x3", "--out", "x.exr"], ["render"], ["bogus"],
+                                  ["factorize", "v.exr", "--rank", "two"]])
+def test_argument_errors_are_one_line(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and err.count("\n") == 1 and "usage:" not in err, err
+    assert err.startswith("lfsim") and ": error: " in err and "--help)" in err
