@@ -76,7 +76,7 @@ class Weights:
 
 
 def _geometric_masks(eyes: np.ndarray, display: Display) -> np.ndarray:
-    from .factorization._tables import build_tables
+    from .raymap import build_tables
 
     return build_tables(eyes, display, inverse=False).mask()
 

@@ -89,7 +89,7 @@ def test_reconstruct_in_view_groups_matches_reference(small_display, rng, monkey
 
 def test_adjoint_gather_tap_counts(small_display):
     """Front texels receive from 2-3 view pixels per axis, rear from 1-2 (a_F < 1 < a_G)."""
-    from lfsim.factorization._tables import build_tables
+    from lfsim.raymap import build_tables
 
     t = build_tables(lfsim.eyes_from_head([0, 0, 0.75]), small_display)
     assert t.inv["xF"][0].shape[2] == 3 and t.inv["yF"][0].shape[2] == 3

@@ -292,8 +292,8 @@ def test_factorizer_bad_input():
 
 def test_device_packing_matches_numpy_packets():
     """Layers are packed and unpacked on the device; the packets equal the numpy layout of
-    ``_jit.to_packets`` (padding 0) and the round trip is exact."""
-    from lfsim.factorization._jit import to_packets
+    ``lfsim.backends.to_packets`` (padding 0) and the round trip is exact."""
+    from lfsim.backends import to_packets
 
     d = lfsim.Display.prototype().crop(20, 12)
     eyes = lfsim.eyes_from_head([0.0, 0.0, 0.75])

@@ -24,7 +24,7 @@ __all__ = ["run"]
 
 def _jit_backend() -> str:
     try:
-        from ..factorization._jit import backend
+        from ..backends import jit_backend as backend
         backend("cuda")
         return "cuda"
     except Exception:          # noqa: BLE001 - no CUDA here

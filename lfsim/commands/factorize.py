@@ -71,7 +71,7 @@ def run(args) -> int:
     if args.method not in METHODS:
         raise ValueError(f"unknown factorization method {args.method!r}; valid methods: {', '.join(sorted(METHODS))}")
     if args.backend != "llvm":          # fail early, with a one-line message, if CUDA is unusable
-        from ..factorization._jit import backend as jit_backend
+        from ..backends import jit_backend
         try:
             jit_backend(args.backend)
         except RuntimeError as exc:

@@ -117,7 +117,7 @@ def estimate_bytes(N: int, H: int, W: int, rank: int) -> int:
 
     All counts are float32 (4 bytes). The paper-shader method has buffers of the same sizes.
     """
-    from ._jit import next_pow2
+    from ..backends import next_pow2
 
     N, H, W, T = int(N), int(H), int(W), int(rank)
     HW, C = H * W, 3 * T

@@ -12,7 +12,7 @@ Each half-step is two kernels:
   forms R, the energy terms and ``W g² R / T``, and stores ``[samples, W g² R / T]`` per ray;
 * a **texel pass** over the ``H·W`` texels of the layer being updated: the exact adjoint as a
   *gather* over the 2–3 (front) or 1–2 (rear) view pixels per axis and view whose bilinear taps
-  include the texel (tables from :mod:`._tables`), then the multiplicative update.
+  include the texel (tables from :mod:`lfsim.raymap`), then the multiplicative update.
 
 The adjoint needs no atomics and no scatter-add (only the energy sum fused into the ray pass
 does one atomic per SIMD vector). The eye geometry enters only through device arrays (tables),
@@ -32,9 +32,9 @@ import numpy as np
 from ..masks import Masks
 from ..geometry import Display
 from ._common import FactorizeResult, Problem, check_size, prepare
-from ._jit import backend as _backend
-from ._jit import next_pow2
-from ._tables import build_tables
+from ..backends import jit_backend as _backend
+from ..backends import next_pow2
+from ..raymap import build_tables
 
 __all__ = ["RayOperator", "ExactCore", "Factorizer", "run"]
 

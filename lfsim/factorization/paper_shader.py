@@ -35,7 +35,7 @@ import time
 import numpy as np
 
 from ._common import FactorizeResult, Problem
-from ._tables import _taps_from_x0, shader_inverse
+from ..raymap import shader_inverse, taps_from_x0
 from .exact import UNROLL_VIEWS, ExactCore, _masks
 
 __all__ = ["PaperShaderCore", "run", "shader_tables", "shader_affine"]
@@ -80,8 +80,8 @@ def shader_tables(eyes, display):
     out = {"fwd": {}}
     for L, key in (("F", "front"), ("G", "rear")):
         a, bu, bv = aff[f"{key}_a"], aff[f"{key}_bu"], aff[f"{key}_bv"]
-        out["fwd"]["x" + L] = _taps_from_x0(a[:, None] * np.arange(W)[None, :] + bu[:, None], W)
-        out["fwd"]["y" + L] = _taps_from_x0(a[:, None] * np.arange(H)[None, :] + bv[:, None], H)
+        out["fwd"]["x" + L] = taps_from_x0(a[:, None] * np.arange(W)[None, :] + bu[:, None], W)
+        out["fwd"]["y" + L] = taps_from_x0(a[:, None] * np.arange(H)[None, :] + bv[:, None], H)
     f = out["fwd"]
     mx = f["xF"].inside & f["xG"].inside
     my = f["yF"].inside & f["yG"].inside

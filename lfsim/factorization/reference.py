@@ -19,7 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..geometry import Display
-from ._tables import Tables, build_tables
+from ..raymap import Tables, build_tables
 
 __all__ = ["ReferenceOperator", "reference_factorize", "reconstruct_reference"]
 

@@ -75,7 +75,7 @@ def inverter(backend: str = "llvm"):
     """Dr.Jit twin of :func:`lfsim.stack.ladder._invert_numpy` (the "tracked" calibration's
     nearest-level search): a per-lane binary search inside the texel's tile segment of the
     same float64 array, with the same comparisons, so the levels are identical."""
-    from ..factorization._jit import backend as jit_backend
+    from ..backends import jit_backend
 
     dr, m = jit_backend(backend)
 
@@ -300,8 +300,8 @@ def polarized_views(front, rear, display, eyes, params, *, full: bool, backend: 
         Drive levels (``(T, H, W, 3)``) when the calibration is not ``"on-axis"``.
     """
 
-    from ..factorization._jit import backend as jit_backend
-    from ..factorization._jit import next_pow2
+    from ..backends import jit_backend
+    from ..backends import next_pow2
     from .ladder import _calibration_luts, _rung_elements
     from .panel import stack_tables
 

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import Display, check_eyes
+from .geometry import Display, check_eyes
 
-__all__ = ["AxisTaps", "Tables", "axis_taps", "inverse_taps", "build_tables", "shader_inverse"]
+__all__ = ["AxisTaps", "Tables", "axis_taps", "inverse_taps", "build_tables", "shader_inverse", "taps_from_x0"]
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,7 @@ def axis_taps(a, b, n_view: int, n_layer: int, *, offset: float = 0.5) -> AxisTa
     b = np.asarray(b, dtype=np.float64).reshape(-1, 1)
     u = np.arange(n_view, dtype=np.float64)[None, :] + offset
     x0 = a * u + b - 0.5                                   # (N, n) tap-space coordinate
-    return _taps_from_x0(x0, n_layer)
+    return taps_from_x0(x0, n_layer)
 
 
 def inverse_taps(taps: AxisTaps, mask: np.ndarray, n_layer: int):
@@ -179,13 +179,13 @@ def shader_inverse(a_src, b_src, a_dst, b_dst, n: int):
     b_src = np.asarray(b_src, dtype=np.float64).reshape(-1, 1)
     k = np.arange(n, dtype=np.float64)[None, :]
     pv = (k - b_src) / a_src                                          # (N, n) view index
-    view = _taps_from_x0(pv, n)                                      # texture coord pv + 0.5
-    other = _taps_from_x0(np.asarray(a_dst, dtype=np.float64).reshape(-1, 1) * pv
+    view = taps_from_x0(pv, n)                                      # texture coord pv + 0.5
+    other = taps_from_x0(np.asarray(a_dst, dtype=np.float64).reshape(-1, 1) * pv
                           + np.asarray(b_dst, dtype=np.float64).reshape(-1, 1), n)
     return view, other
 
 
-def _taps_from_x0(x0: np.ndarray, n: int) -> AxisTaps:
+def taps_from_x0(x0: np.ndarray, n: int) -> AxisTaps:
     """Taps ``floor(x0)``, ``+1`` of tap-space coordinates ``x0 = u − 0.5``."""
     inside = (x0 >= 0.0) & (x0 <= n - 1)
     j = np.floor(x0)

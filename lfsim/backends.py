@@ -1,4 +1,4 @@
-"""Dr.Jit backend selection and packed-layer helpers shared by the Dr.Jit methods.
+"""Dr.Jit backend selection and packed-layer helpers shared by the core and the stack simulator.
 
 Layers live on the device as one flat ``Float`` of ``H·W·P`` values: texel ``(row, col)`` owns
 the packet ``[(row·W + col)·P, … + P)`` holding its ``T × 3`` values (sub-frame major, RGB
@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["BACKENDS", "backend", "next_pow2", "to_packets", "from_packets"]
+__all__ = ["BACKENDS", "jit_backend", "next_pow2", "to_packets", "from_packets"]
 
 #: Dr.Jit backends the core runs on.
 BACKENDS = ("llvm", "cuda")
 
 
-def backend(name: str | None):
+def jit_backend(name: str | None):
     """``(drjit, array module)`` for ``"llvm"`` (CPU, default) or ``"cuda"``.
 
     Raises ValueError for an unknown name and RuntimeError where CUDA is requested but no CUDA
@@ -25,7 +25,7 @@ def backend(name: str | None):
     name = "llvm" if name is None else str(name).lower()
     if name not in BACKENDS:
         raise ValueError(f"unknown backend {name!r}; valid: {', '.join(BACKENDS)}")
-    from .. import _llvm
+    from . import _llvm
 
     _llvm.ensure_llvm()
     import drjit as dr
