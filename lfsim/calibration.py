@@ -5,7 +5,7 @@ Masks are transmittances in [0, 1]; a panel takes integer drive levels ``0 .. 2^
 produced by each drive level — and inverts it so that a mask value produces the intended
 transmittance. The hardware driver (``lfsim.driver``) and the stack simulator (``lfsim.stack``)
 both use it; the stack builds one from its physical panel model
-(``lfsim.stack.calibration``).
+(``lfsim.stack.panel_calibration``).
 
 Convention: ``response`` is a non-decreasing ``(K,)`` array of relative transmittance for
 ``K = 2^bits`` equally spaced drive levels, normalised so that ``response[-1] == 1`` (the

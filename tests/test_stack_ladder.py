@@ -411,7 +411,7 @@ def test_tracked_inversion_drjit_equals_numpy(rng, params):
     """The "tracked" calibration's nearest-level search gives identical levels on both backends."""
     from lfsim.stack import stack_tables
     from lfsim.stack.jit import inverter
-    from lfsim.stack.ladder import _tracked_levels
+    from lfsim.stack.panel_calibration import tracked_levels
 
     disp = lfsim.Display.prototype().crop(45, 27)
     m = _masks(rng, disp, T=2)
@@ -419,8 +419,8 @@ def test_tracked_inversion_drjit_equals_numpy(rng, params):
     m[0][1, :4, :4] = 1.0
     tab = stack_tables(params.stack)
     point = np.array([0.3, -0.1, 0.6])
-    ref = _tracked_levels(tab, m[0], m[1], disp, point, 4, 256)
-    got = _tracked_levels(tab, m[0], m[1], disp, point, 4, 256, invert=inverter("llvm"))
+    ref = tracked_levels(tab, m[0], m[1], disp, point, 4, 256)
+    got = tracked_levels(tab, m[0], m[1], disp, point, 4, 256, invert=inverter("llvm"))
     for a, b in zip(ref, got):
         assert a.min() == 0 and a.max() > 200                     # the whole range is exercised
         np.testing.assert_array_equal(a, b)

@@ -34,7 +34,7 @@ def parse_point_cm(text: str, *, option: str):
 
 
 def add_parser(subparsers):
-    from ..stack.ladder import DEFAULT_RUNG, RUNGS
+    from ..stack.ladder import DEFAULT_RUNG, RUNGS, STACK_BACKENDS
 
     p = subparsers.add_parser(
         "simulate", help="render perceived views of a mask file through the simulated LCD stack",
@@ -53,7 +53,7 @@ def add_parser(subparsers):
     p.add_argument("--ipd-cm", type=float, default=6.5, help="interpupillary distance for --viewer-cm (default 6.5)")
     p.add_argument("--model", "-m", choices=RUNGS, default=None,
                    help=f"stack model rung (default {DEFAULT_RUNG}, with --replay ideal; docs/physics.md)")
-    p.add_argument("--backend", choices=("llvm", "cuda", "numpy"), default=None,
+    p.add_argument("--backend", choices=STACK_BACKENDS, default=None,
                    help="implementation of the polarized rungs: Dr.Jit CPU (llvm, default), GPU (cuda) "
                         "or the numpy reference")
     p.add_argument("--target", metavar="VIEWS", help="target views to score against (and their eyes)")
@@ -153,7 +153,7 @@ def run(args) -> int:
     say(f"{args.model}: {eyes.shape[0]} view(s) of {masks.display.width}x{masks.display.height}, T={masks.rank}")
     t0 = time.perf_counter()
     views = simulate(masks, eyes, masks.display, model=args.model, progress=None if args.quiet else say,
-                     backend=args.backend)
+                     backend=args.backend or "llvm")
     seconds = time.perf_counter() - t0
     if args.out is not None:
         save_views(args.out, np.maximum(views, 0.0), eyes, masks.display,

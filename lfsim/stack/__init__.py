@@ -4,22 +4,30 @@ Elements (each a frozen dataclass with physical parameters and an ``enabled`` sw
 :class:`SheetPolarizer`, :class:`TNCell`, :class:`Backlight`, :class:`Diffuser`,
 :class:`Misalignment`, :class:`LCResponse`; their arrangement in the prototype is
 :class:`LCDStack` (paper §4.1). :func:`simulate` renders perceived views through one rung of
-the model ladder (``ideal | gamma | tn | prototype``); :func:`rung_report` measures what each rung
-changes. Physics, equations and parameter sources: ``docs/physics.md``.
+the model ladder (``ideal | gamma | tn | prototype``, :data:`RUNG_REGISTRY`); :func:`rung_report`
+measures what each rung changes.
+
+Module layers (each imports only those below it; ``tests/test_architecture.py``):
+``jones``, ``polarizer``, ``tn_cell``, ``elements``, ``sampling`` → ``panel`` →
+``spec`` (rungs, :class:`StackParams`, :func:`rung_spec`), ``angular``, ``panel_calibration``,
+``characterize`` → the backends ``reference`` (numpy) and ``jit`` (Dr.Jit) → ``ladder``
+(:func:`simulate`, the dispatcher) → ``compensation``. Physics, equations and parameter sources: ``docs/physics.md``.
 """
 
 from .characterize import conoscope, effective_gamma, grey_levels_vs_angle, panel_view
-from .calibration import calibration_residual, drive_calibration, eye_directions, layer_response
-from .compensation import (angular_gain, beta_map, compensation_study, fit_angular_falloff, model_ray_gain,
-                           stack_white)
+from .angular import angular_gain, beta_map, fit_angular_falloff, stack_white
+from .compensation import compensation_study, model_ray_gain
 from .elements import Backlight, Diffuser, LCResponse, Misalignment
-from .ladder import DEFAULT_RUNG, RUNGS, StackParams, perceived_luminance, psnr_views, rung_report, simulate
+from .ladder import STACK_BACKENDS, perceived_luminance, psnr_views, rung_report, simulate
+from .panel_calibration import calibration_residual, drive_calibration, eye_directions, layer_response
+from .spec import DEFAULT_RUNG, RUNG_REGISTRY, RUNGS, Rung, RungSpec, StackParams, rung_spec
 from .panel import LCDStack, StackTables, stack_tables
 from .polarizer import SheetPolarizer
 from .tn_cell import DirectorProfile, TNCell, gooch_tarry_parallel
 
 __all__ = [
-    "simulate", "StackParams", "RUNGS", "DEFAULT_RUNG", "rung_report", "psnr_views", "perceived_luminance",
+    "simulate", "StackParams", "RUNGS", "DEFAULT_RUNG", "RUNG_REGISTRY", "Rung", "RungSpec", "rung_spec",
+    "STACK_BACKENDS", "rung_report", "psnr_views", "perceived_luminance",
     "LCDStack", "StackTables", "stack_tables",
     "SheetPolarizer", "TNCell", "DirectorProfile", "gooch_tarry_parallel",
     "Backlight", "Diffuser", "Misalignment", "LCResponse",

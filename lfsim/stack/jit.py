@@ -1,7 +1,8 @@
 """Dr.Jit (vectorized) implementation of the polarized rungs (``tn``, ``prototype``).
 
-Same physics and the same arithmetic as the numpy reference in :mod:`lfsim.stack.ladder`
-(``backend="numpy"``), reorganised into three fused kernels per view and colour channel:
+Same physics and the same arithmetic as the numpy reference in :mod:`lfsim.stack.reference`
+(``backend="numpy"``), and the same specification (:func:`lfsim.stack.spec.rung_spec`: elements,
+stripe offsets, diffuser σ, layer planes), reorganised into three fused kernels per view and colour channel:
 
 1. **texel kernel** (one lane per texel of a layer): drive level of every sub-frame (the
    on-axis calibration's 2^16-entry look-up table, or uploaded levels), the tile's bilinear
@@ -26,6 +27,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from ..backends import jit_backend, next_pow2
+from .panel import stack_tables
+from .panel_calibration import calibration_luts, on_axis_responses
+from .sampling import tile_directions
+from .spec import rung_spec
 
 __all__ = ["polarized_views", "inverter", "STACK_BACKENDS"]
 
@@ -57,9 +64,7 @@ def _level_tables(dr, m, tab, K: int, key):
 
 
 def _tile_taps(tab, display, eye, z_layer, tile_px):
-    from .ladder import _tiles
-
-    _, kx, ky = _tiles(display, eye, z_layer, tile_px)
+    _, kx, ky = tile_directions(display, eye, z_layer, tile_px)
     idx, w = tab.direction_taps(kx, ky)                                # (n, 4) each
     return idx.astype(np.uint32).ravel(), np.asarray(w, dtype=np.float32).ravel()
 
@@ -72,11 +77,12 @@ def _gauss_weights(sigma: float, truncate: float = 3.0):
 
 
 def inverter(backend: str = "llvm"):
-    """Dr.Jit twin of :func:`lfsim.stack.ladder._invert_numpy` (the "tracked" calibration's
-    nearest-level search): a per-lane binary search inside the texel's tile segment of the
-    same float64 array, with the same comparisons, so the levels are identical."""
-    from ..backends import jit_backend
-
+    """Dr.Jit twin of :func:`lfsim.stack.panel_calibration.invert_levels` (the "tracked"
+    calibration's nearest-level search): a per-lane binary search inside the texel's tile segment
+    of the same float64 array, with the same comparisons, so the levels are identical. None for
+    ``backend="numpy"`` (then :func:`~lfsim.stack.panel_calibration.tracked_levels` uses numpy)."""
+    if backend == "numpy":
+        return None
     dr, m = jit_backend(backend)
 
     def invert(flat, masks_ch, tid, K):
@@ -98,7 +104,7 @@ def inverter(backend: str = "llvm"):
         lev = dr.clip(pick - m.Int32(seg), dr.opaque(m.Int32, 0), dr.opaque(m.Int32, K - 1))
         return lev.numpy().astype(np.int64).reshape(T, H, W)
 
-    return invert if backend != "numpy" else None
+    return invert
 
 
 class _Kernels:
@@ -288,23 +294,34 @@ class _Kernels:
         return out
 
 
-def polarized_views(front, rear, display, eyes, params, *, full: bool, backend: str = "llvm", progress=None,
+def polarized_views(front, rear, display, eyes, params, *, model: str, backend: str = "llvm", progress=None,
                     levels=None) -> np.ndarray:
-    """The ``tn`` (``full=False``) or ``prototype`` rung on Dr.Jit; see :func:`lfsim.stack.simulate`.
+    """The ``tn`` or ``prototype`` rung on Dr.Jit; see :func:`lfsim.stack.simulate`.
 
     Parameters
     ----------
     front, rear : (T, H, W, 3) float32
         Mask transmittances.
+    display : Display
+        Geometry of the masks.
+    eyes : (N, 3) float
+        View points, metres (checked).
+    params : StackParams
+        Element parameters.
+    model : {"tn", "prototype"}
+        Rung (:data:`lfsim.stack.spec.RUNG_REGISTRY`).
+    backend : {"llvm", "cuda"}
+        Dr.Jit backend.
+    progress : callable(str), optional
+        Called once per view.
     levels : (lf, lg) int arrays or None
         Drive levels (``(T, H, W, 3)``) when the calibration is not ``"on-axis"``.
+
+    Returns
+    -------
+    (N, H, W, 3) float32
+        Time-averaged perceived views, 1 = both layers white on-axis.
     """
-
-    from ..backends import jit_backend
-    from ..backends import next_pow2
-    from .ladder import _calibration_luts, _rung_elements
-    from .panel import stack_tables
-
     dr, m = jit_backend(backend)
     tab = stack_tables(params.stack)
     K = 2 ** display.bit_depth
@@ -312,14 +329,18 @@ def polarized_views(front, rear, display, eyes, params, *, full: bool, backend: 
     H, W = display.shape
     HW = H * W
     P = next_pow2(4 * T)
-    curves0, i_ref, bl, dif, mis, tmp, zf, zg, half = _rung_elements(tab, display, params, full)
+    spec = rung_spec(display, params, model)
+    curves0 = on_axis_responses(tab, display.bit_depth)
+    i_ref = curves0["white"]
+    bl, dif, tmp = spec.backlight, spec.diffuser, spec.temporal
+    zf, zg, half = spec.front_z_m, spec.rear_z_m, spec.half_panel_m
     tables = _level_tables(dr, m, tab, K, params.stack.key())
     GG = tab.k.size ** 2
     kern = _Kernels(dr, m, display, T, P)
 
     codes = {}
     if levels is None:
-        luts = _calibration_luts(curves0)
+        luts = calibration_luts(curves0)
         for ch in range(3):
             for name, a in (("front", front), ("rear", rear)):
                 codes[name, ch] = ("lut", m.Float(np.ascontiguousarray(a[..., ch]).ravel()),
@@ -332,10 +353,8 @@ def polarized_views(front, rear, display, eyes, params, *, full: bool, backend: 
     if tmp is not None:
         a, c1, c2 = tmp.relaxation_coefficients(1.0 / display.refresh_hz)
         temporal = (a, c1, c2)
-    sig_px = dif.sigma_m / display.pitch_m if dif is not None else 0.0
-    depol = dif.depolarization if dif is not None else 0.0
-    shift = tuple(mis.shift_m) if mis is not None else (0.0, 0.0)
-    rot = float(mis.rotation_deg) if mis is not None else 0.0
+    sig_px, depol = spec.diffuser_sigma_px, spec.depolarization
+    shift, rot = spec.shift_m, spec.rotation_deg
     rc2 = half[0] ** 2 + half[1] ** 2
     out = np.zeros((eyes.shape[0], H, W, 3), dtype=np.float32)
     ts = params.tile_px
@@ -356,8 +375,7 @@ def polarized_views(front, rear, display, eyes, params, *, full: bool, backend: 
             bg = kern.texels(tables["rear", ch], GG, tg, ts, codes["rear", ch], light=light, depol=depol)
             if dif is not None and sig_px > 1e-3:
                 bg = kern.blur(bg, sig_px)
-            off = (ch - 1) / 3.0 if (full and params.subpixel_stripes) else 0.0
-            res = kern.rays(display, e, bf, bg, zf, zg, shift, rot, off, temporal, 1.0 / (T * i_ref[ch]))
+            res = kern.rays(display, e, bf, bg, zf, zg, shift, rot, spec.stripe_offsets_px[ch], temporal, 1.0 / (T * i_ref[ch]))
             out[i, ..., ch] = res.numpy().reshape(H, W)
             del bf, bg, res
     return out
