@@ -15,6 +15,10 @@ rung           what it models                                                   
 
 Cost: time relative to ``ideal`` with the Dr.Jit backend (default); the numpy reference
 (``backend="numpy"``) of the polarized rungs is 5–20× slower (``python -m lfsim.bench --only stack``).
+The rungs themselves (name, description, cost, element set) are :data:`RUNG_REGISTRY`
+(:mod:`lfsim.stack.spec`); :func:`simulate` validates the rung and the backend and dispatches to
+the core (``ideal``, ``gamma``) or to a polarized backend, :mod:`lfsim.stack.reference` (numpy)
+or :mod:`lfsim.stack.jit` (Dr.Jit), both of which read :func:`lfsim.stack.spec.rung_spec`.
 
 All rungs return perceived views ``(N, H, W, 3)`` float32 in the factorization's units: the
 time average over the T sub-frames, normalised so that both layers at full transmittance seen
