@@ -51,3 +51,28 @@ def test_single_view_and_errors():
         psnr(L * np.nan, L)
     with pytest.raises(ValueError, match="no constrained rays"):
         mse(L, L, weights=np.zeros((4, 4), bool))
+
+
+def test_quality_report_counts_and_coverage():
+    from lfsim.metrics import quality_report
+
+    L = np.full((2, 16, 16, 3), 0.5)
+    R = L.copy()
+    R[1] = 0.25                                             # view 1 uniformly darker
+    R[:, 0] = 99.0                                          # garbage on the unconstrained first row
+    w = np.ones((2, 16, 16), bool)
+    w[:, 0] = False
+    rep = quality_report(R, L, weights=w)
+    assert rep["rays"] == "constrained"
+    assert rep["n_rays"] == 2 * 15 * 16 and rep["n_rays_per_view"] == [240, 240]
+    assert rep["psnr_db_per_view"][0] is None               # perfect view: +inf → None
+    assert rep["psnr_db_per_view"][1] == pytest.approx(-20 * np.log10(0.25))
+    assert rep["psnr_db"] == pytest.approx(-20 * np.log10(0.25) + 10 * np.log10(2))
+    assert rep["ssim_per_view"][0] == pytest.approx(1.0)
+    assert rep["delta_e2000_mean_per_view"][0] == 0.0 and rep["delta_e2000_p95_per_view"][1] > 5.0
+    win = quality_report(R, L, weights=w, rays="window")
+    assert win["n_rays"] == 2 * 256 and win["psnr_db"] < 0.0   # the edge garbage now counts
+    tiny = quality_report(R[:, :8, :8], L[:, :8, :8])
+    assert tiny["ssim"] is None and tiny["ssim_per_view"] == [None, None]
+    with pytest.raises(ValueError, match="non-finite"):
+        quality_report(R * np.nan, L)
