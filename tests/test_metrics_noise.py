@@ -100,11 +100,13 @@ def test_nan_and_bad_arguments(scene):
     _, _, L, A, B = scene
     Bn = B.copy()
     Bn[0, 3, 4, 1] = np.nan
-    with pytest.raises(ValueError, match="non-finite"):
+    with pytest.raises(ValueError, match="independent views contain non-finite"):
         noise_corrected_psnr(L, A, Bn)
-    with pytest.raises(ValueError, match="non-finite"):
+    with pytest.raises(ValueError, match="independent views contain non-finite"):
         target_noise_psnr_db(A, Bn)
-    with pytest.raises(ValueError, match="non-finite"):
+    with pytest.raises(ValueError, match="target views contain non-finite"):
+        target_noise_psnr_db_per_view(Bn, A)
+    with pytest.raises(ValueError, match="perceived views contain non-finite"):
         noise_corrected_psnr(L * np.nan, A, B)
     with pytest.raises(ValueError, match="independent render .* differ in shape"):
         noise_corrected_psnr(L, A, B[:1])
@@ -114,10 +116,20 @@ def test_nan_and_bad_arguments(scene):
         noise_corrected_psnr(L, A, B, block=0)
 
 
-def test_recorded_noise_from_views_meta():
-    meta = {"views": [{"eye_m": [0, 0, 0.75], "noise_psnr_db": 41.25}, {"eye_m": [0.06, 0, 0.75], "noise_psnr_db": None}]}
-    np.testing.assert_array_equal(recorded_noise_psnr_db(meta), [41.25, np.inf])
+def test_recorded_noise_from_views_meta(tmp_path):
+    rec = {"views": [{"eye_m": [0, 0, 0.75], "noise_psnr_db": 41.25}, {"eye_m": [0.06, 0, 0.75], "noise_psnr_db": None}]}
+    np.testing.assert_array_equal(recorded_noise_psnr_db(rec), [41.25, np.inf])
+    np.testing.assert_array_equal(recorded_noise_psnr_db({"meta": {"render": rec}}), [41.25, np.inf])
     with pytest.raises(ValueError, match="no render noise record"):
         recorded_noise_psnr_db({"eyes_m": [[0, 0, 0.75]]})
     with pytest.raises(ValueError, match="noise_psnr_db is NaN"):
         recorded_noise_psnr_db({"views": [{"noise_psnr_db": float("nan")}]})
+    # from a views file: the record lfsim render writes, and a file without one (named)
+    d = lfsim.Display.prototype().crop(8, 6)
+    eyes = lfsim.eyes_from_head([0.0, 0.0, 0.75])
+    views = np.full((2, 6, 8, 3), 0.5, np.float32)
+    p = lfsim.save_views(tmp_path / "v.exr", views, eyes, d, meta={"render": rec})
+    np.testing.assert_array_equal(recorded_noise_psnr_db(p), [41.25, np.inf])
+    q = lfsim.save_views(tmp_path / "plain.exr", views, eyes, d)
+    with pytest.raises(ValueError, match=r"plain\.exr: no render noise record"):
+        recorded_noise_psnr_db(q)

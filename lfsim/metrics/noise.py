@@ -29,6 +29,7 @@ the corrected estimate is within 0.5 dB of the PSNR against the clean views.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -60,7 +61,15 @@ def _db(m, peak):
         return np.where(m > 0, 10.0 * np.log10(peak * peak / np.where(m > 0, m, 1.0)), np.inf)
 
 
+def _check_finite(**arrays):
+    """Refuse NaN/Inf anywhere in a noise estimate's inputs, naming the input."""
+    for name, x in arrays.items():
+        if not np.all(np.isfinite(np.asarray(x, dtype=np.float64))):
+            raise ValueError(f"{name} views contain non-finite values (NaN or Inf)")
+
+
 def _diff_sq(a, b, weights, rays):
+    _check_finite(target=a, independent=b)
     A, B, w = prepare(a, b, 1.0, weights, rays)
     return np.where(w[..., None], (A - B) ** 2, 0.0), w
 
@@ -108,8 +117,8 @@ def target_noise_psnr_db(target, independent, *, spp=None, weights=None, rays: s
     return float(_db((1 - f) * sq.sum() / n, peak))
 
 
-def recorded_noise_psnr_db(meta) -> np.ndarray:
-    """The render's own noise estimate ``(N,)`` dB per view, from a views file's ``meta``.
+def recorded_noise_psnr_db(source) -> np.ndarray:
+    """The render's own noise estimate ``(N,)`` dB per view, from a views file's render record.
 
     ``lfsim render`` renders every view as two independent halves and records
     ``noise_psnr_db`` per view (``docs/rendering.md``: ``mean((a − b)²)/4`` over all pixels of
@@ -118,22 +127,38 @@ def recorded_noise_psnr_db(meta) -> np.ndarray:
 
     Parameters
     ----------
-    meta : dict
-        :func:`lfsim.read_views_meta` / the ``meta`` of :func:`lfsim.load_views`.
+    source : str, Path or dict
+        A views file (its header is read, no pixels), the header of
+        :func:`lfsim.read_views_meta`, its ``meta`` dict, or the render record
+        ``meta["render"]`` itself.
 
     Raises
     ------
     ValueError
-        If the meta holds no render record (views not made by ``lfsim render``).
+        If there is no render record (views not made by ``lfsim render``) or a value is NaN;
+        the message names the file when one was given.
     """
-    views = (meta or {}).get("views") if isinstance(meta, dict) else None
+    where = "views meta"
+    rec = source
+    if isinstance(source, (str, os.PathLike)):
+        from ..io import read_views_meta
+
+        where = str(source)
+        rec = read_views_meta(source)
+    for key in ("meta", "render"):
+        if isinstance(rec, dict) and "views" not in rec and isinstance(rec.get(key), dict):
+            rec = rec[key]
+    views = rec.get("views") if isinstance(rec, dict) else None
     if not isinstance(views, list) or not views or not all(isinstance(v, dict) and "noise_psnr_db" in v
                                                           for v in views):
-        raise ValueError("views meta holds no render noise record (views[i].noise_psnr_db); "
+        raise ValueError(f"{where}: no render noise record (meta.render.views[i].noise_psnr_db); "
                          "were these views made by `lfsim render`?")
-    out = np.array([math.inf if v["noise_psnr_db"] is None else float(v["noise_psnr_db"]) for v in views])
+    try:
+        out = np.array([math.inf if v["noise_psnr_db"] is None else float(v["noise_psnr_db"]) for v in views])
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: noise_psnr_db must be numbers or null") from None
     if np.isnan(out).any():
-        raise ValueError("views meta: noise_psnr_db is NaN")
+        raise ValueError(f"{where}: noise_psnr_db is NaN")
     return out
 
 
@@ -219,6 +244,7 @@ def noise_corrected_psnr(perceived, target, independent, *, beta=1.0, weights=No
     B = np.asarray(independent, dtype=np.float64)
     if A.shape != B.shape:
         raise ValueError(f"target {A.shape} and independent render {B.shape} differ in shape")
+    _check_finite(perceived=perceived, target=A, independent=B)
     Rb, Bv, w = prepare(perceived, B, beta, weights, rays)
     Av, _, _ = prepare(A, B, 1.0, w, "constrained")
     wc = w[..., None]
