@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 import lfsim
-from lfsim.factorization import METHODS, FactorizeResult, factorize, reconstruct
+from lfsim.factorization import (DEFAULT_OPTIONS, METHODS, CoreOptions, FactorizeResult, factorize,
+                                 reconstruct)
 from lfsim.factorization._common import INIT_RANGE, prepare, random_init
 from lfsim.factorization.exact import ExactCore
 from lfsim.factorization.reference import ReferenceOperator, reference_factorize
@@ -68,11 +69,10 @@ def test_core_operator_matches_reference(small_display, rng):
     np.testing.assert_allclose(reconstruct((F, G), eyes, small_display), op.forward(F, G), rtol=1e-5, atol=1e-6)
 
 
-def test_reconstruct_in_view_groups_matches_reference(small_display, rng, monkeypatch):
-    """Many views are reconstructed in groups (bounded memory); groups of 1, 2 and all agree with
-    the reference, including a last group shorter than the others, and out-of-window rays are 0."""
-    import lfsim.factorization as fz
-
+def test_reconstruct_in_view_groups_matches_reference(small_display, rng):
+    """Many views are reconstructed in groups (bounded memory, option ``reconstruct_rays``);
+    groups of 1, 2 and all agree with the reference, including a last group shorter than the
+    others, and out-of-window rays are 0."""
     eyes = np.concatenate([_off_centre_eyes(), lfsim.eyes_from_head([0.2, -0.05, 0.6]),
                            [[-0.9, 0.0, 0.3]]])                        # 6 eyes, the last far off-axis
     H, W = small_display.shape
@@ -81,8 +81,7 @@ def test_reconstruct_in_view_groups_matches_reference(small_display, rng, monkey
     ref = ReferenceOperator(eyes, small_display).forward(F, G)
     assert (ref[-1] == 0).any()                                       # some rays miss the window
     for group in (1, 2, 4, 6):
-        monkeypatch.setattr(fz, "RECONSTRUCT_RAYS", group * H * W)
-        got = reconstruct((F, G), eyes, small_display)
+        got = reconstruct((F, G), eyes, small_display, reconstruct_rays=group * H * W)
         assert got.shape == (6, H, W, 3) and got.dtype == np.float32
         np.testing.assert_allclose(got, ref, rtol=1e-5, atol=1e-6)
 
@@ -132,11 +131,10 @@ def test_close_eye_and_odd_rank_agree_with_reference(rank):
 
 
 def test_many_views_recorded_loop_agrees_with_reference():
-    """More views than are unrolled (UNROLL_VIEWS): the symbolic view loop gives the same result."""
-    from lfsim.factorization.exact import UNROLL_VIEWS
-
+    """More views than are unrolled (option ``unroll_views``): the symbolic view loop gives the
+    same result."""
     d = lfsim.Display.prototype().crop(40, 24)
-    eyes = lfsim.conventional_eyes(20.0, UNROLL_VIEWS + 2, 0.75)
+    eyes = lfsim.conventional_eyes(20.0, DEFAULT_OPTIONS.unroll_views + 2, 0.75)
     views = planes_views(eyes, d, seed=6)
     res = factorize(views, eyes, d, rank=2, beta=0.3, iterations=4, seed=3)
     prob = prepare(views, eyes, d, rank=2, beta=0.3, iterations=4, seed=3)
@@ -204,15 +202,15 @@ def test_deterministic_for_seed(small_display, two_eyes, views2):
     assert not np.array_equal(a.masks.front, c.masks.front)
 
 
-@pytest.mark.parametrize("flag", ["use_freeze", "branch_extra", "fused_energy"])
-def test_core_variants_identical(small_display, two_eyes, views2, monkeypatch, flag):
+@pytest.mark.parametrize("flag", ["freeze", "branch_extra", "fused_energy"])
+def test_core_variants_identical(small_display, two_eyes, views2, flag):
     """The performance switches (frozen step, branch around rare taps, fused energy) change
     nothing but speed: same masks bit for bit, same energies to float64-sum rounding."""
     prob = prepare(views2, two_eyes, small_display, rank=3, beta=0.5, iterations=4, seed=9)
     out = {}
     for value in (True, False):
-        monkeypatch.setattr(ExactCore, flag, value)
-        core = ExactCore(prob)
+        core = ExactCore(prob, **{flag: value})
+        assert getattr(core.options, flag) is value
         core.upload_layers(prob.front0, prob.rear0)
         e0, hist = core.iterate(4)
         out[value] = (core.download_layers(), [h["energy"] for h in hist])
@@ -221,19 +219,16 @@ def test_core_variants_identical(small_display, two_eyes, views2, monkeypatch, f
     np.testing.assert_allclose(out[True][1], out[False][1], rtol=1e-6)
 
 
-def test_rear_view_loop_bit_identical_to_unrolled(monkeypatch):
-    """The rear texel pass's recorded view loop (N > UNROLL_VIEWS_REAR) and the unrolled one give
-    the same masks bit for bit (same views, same order, same operations)."""
-    import lfsim.factorization.exact as ex
-
+def test_rear_view_loop_bit_identical_to_unrolled():
+    """The rear texel pass's recorded view loop (N > ``unroll_views_rear``) and the unrolled one
+    give the same masks bit for bit (same views, same order, same operations)."""
     d = lfsim.Display.prototype().crop(36, 24)
     eyes = lfsim.conventional_eyes(15.0, 6, 0.75)
     views = planes_views(eyes, d, seed=4)
     prob = prepare(views, eyes, d, rank=2, beta=0.3, iterations=3, seed=1)
     out = []
     for unroll in (8, 2):
-        monkeypatch.setattr(ex, "UNROLL_VIEWS_REAR", unroll)
-        core = ExactCore(prob)
+        core = ExactCore(prob, unroll_views_rear=unroll)
         core.upload_layers(prob.front0, prob.rear0)
         _, hist = core.iterate(3)
         out.append((core.download_layers(), [h["energy"] for h in hist]))
@@ -242,14 +237,13 @@ def test_rear_view_loop_bit_identical_to_unrolled(monkeypatch):
     np.testing.assert_allclose(out[0][1], out[1][1], rtol=1e-12)
 
 
-def test_energy_reduction_modes_agree(small_display, two_eyes, views2, monkeypatch):
+def test_energy_reduction_modes_agree(small_display, two_eyes, views2):
     """The energy sum fused into the ray pass, per view row (default) or into one slot: same
     masks bit for bit, energies equal to float64 summation-order rounding."""
     prob = prepare(views2, two_eyes, small_display, rank=2, beta=0.5, iterations=3, seed=2)
     out = {}
     for mode in ("rows", "local"):
-        monkeypatch.setattr(ExactCore, "energy_reduce", mode)
-        core = ExactCore(prob)
+        core = ExactCore(prob, energy_reduce=mode)
         core.upload_layers(prob.front0, prob.rear0)
         e0, hist = core.iterate(3)
         out[mode] = (core.download_layers(), [e0] + [h["energy"] for h in hist], [h["psnr_db"] for h in hist])
@@ -571,3 +565,62 @@ def test_compare_methods_measures_the_shader_difference(small_display, two_eyes,
     assert same["vs_baseline"]["exact"] == {"psnr_db_delta": 0.0, "energy_ratio": 1.0, "mean_abs_mask_difference": 0.0}
     with pytest.raises(ValueError, match="unknown factorization method 'nope'"):
         compare_methods(views2, two_eyes, small_display, rank=1, beta=0.5, iterations=1, methods=("exact", "nope"))
+
+
+# --------------------------------------------------------------------------- options
+def test_option_defaults_are_the_documented_ones():
+    """The defaults (one place: ``CoreOptions``) are those of docs/factorization.md's table."""
+    assert CoreOptions() == DEFAULT_OPTIONS
+    assert (DEFAULT_OPTIONS.freeze, DEFAULT_OPTIONS.branch_extra, DEFAULT_OPTIONS.fused_energy) == (True, True, True)
+    assert DEFAULT_OPTIONS.energy_reduce == "rows"
+    assert (DEFAULT_OPTIONS.unroll_views, DEFAULT_OPTIONS.unroll_views_rear) == (8, 4)
+    assert DEFAULT_OPTIONS.reconstruct_rays == 2 ** 23
+    with pytest.raises(Exception):
+        DEFAULT_OPTIONS.freeze = False                     # frozen: nobody changes the defaults
+
+
+@pytest.mark.parametrize("kw, words", [
+    ({"energy_reduce": "fast"}, ["energy_reduce", "'rows', 'local'", "'fast'"]),
+    ({"unroll_views": -1}, ["unroll_views", ">= 0", "-1"]),
+    ({"unroll_views_rear": 2.5}, ["unroll_views_rear", ">= 0", "2.5"]),
+    ({"reconstruct_rays": 0}, ["reconstruct_rays", ">= 1", "0"]),
+    ({"freeze": 1}, ["freeze", "True or False", "1"]),
+])
+def test_bad_option_values_are_one_line_errors(kw, words):
+    with pytest.raises(ValueError) as e:
+        CoreOptions(**kw)
+    msg = str(e.value)
+    assert "\n" not in msg and all(w in msg for w in words), msg
+
+
+def test_unknown_option_name_is_refused(small_display, two_eyes, views2):
+    prob = prepare(views2, two_eyes, small_display, rank=2, beta=0.5, iterations=1, seed=0)
+    with pytest.raises(TypeError, match="use_freeze.*valid options: .*freeze"):
+        ExactCore(prob, use_freeze=False)
+    with pytest.raises(TypeError, match="options must be a CoreOptions"):
+        factorize(views2, two_eyes, small_display, rank=2, beta=0.5, iterations=1, options={"freeze": False})
+
+
+@pytest.mark.parametrize("method", ["exact", "paper-shader"])
+def test_options_pass_through_factorize_and_change_nothing(method):
+    """``factorize(..., options=...)`` reaches the core (the view loop instead of the unrolled
+    kernel, no frozen step): the masks are the default's bit for bit."""
+    from lfsim.factorization.exact import FROZEN_STEPS
+
+    d = lfsim.Display.prototype().crop(30, 22)
+    eyes = lfsim.conventional_eyes(10.0, 3, 0.75)
+    views = planes_views(eyes, d, seed=8)
+    kw = dict(rank=2, beta=0.3, iterations=3, seed=5, method=method)
+    ref = factorize(views, eyes, d, **kw)
+    opts = CoreOptions(freeze=False, unroll_views=1, unroll_views_rear=1)
+    FROZEN_STEPS.clear()
+    got = factorize(views, eyes, d, **kw, options=opts)
+    assert len(FROZEN_STEPS) == 0                           # freeze=False reached the core
+    np.testing.assert_array_equal(got.masks.front, ref.masks.front)
+    np.testing.assert_array_equal(got.masks.rear, ref.masks.rear)
+    np.testing.assert_allclose([h["energy"] for h in got.history], [h["energy"] for h in ref.history], rtol=1e-6)
+    # the unroll option selects another frozen step (part of its key)
+    factorize(views, eyes, d, **kw, options=CoreOptions(unroll_views=1))
+    if method == "exact":
+        keys = [dict(k[1])["unroll"] for k in FROZEN_STEPS.keys()]
+        assert keys == [(1, 4)]

@@ -14,7 +14,7 @@ import pytest
 import lfsim
 from lfsim.factorization import factorize
 from lfsim.factorization._common import prepare
-from lfsim.factorization.exact import ExactCore, _gc_paused
+from lfsim.factorization.exact import FROZEN_STEPS, ExactCore, FrozenSteps
 from lfsim.factorization.reference import reference_factorize
 from lfsim.synthetic import planes_views
 
@@ -45,20 +45,20 @@ def _gc_enabled_after():
 
 # --------------------------------------------------------------------------- gc pausing
 def test_gc_paused_restores_on_exit_exception_and_nesting():
-    with _gc_paused():
+    with FROZEN_STEPS.gc_paused():
         assert not gc.isenabled()
-        with _gc_paused():                       # nested: the inner exit must not re-enable
+        with FROZEN_STEPS.gc_paused():                       # nested: the inner exit must not re-enable
             assert not gc.isenabled()
         assert not gc.isenabled()
     assert gc.isenabled()
     with pytest.raises(KeyError):
-        with _gc_paused():
+        with FROZEN_STEPS.gc_paused():
             raise KeyError("x")
     assert gc.isenabled()
     # a caller that disabled gc itself keeps it disabled
     gc.disable()
     try:
-        with _gc_paused():
+        with FROZEN_STEPS.gc_paused():
             pass
         assert not gc.isenabled()
     finally:
@@ -306,3 +306,197 @@ def test_device_packing_matches_numpy_packets():
     np.testing.assert_array_equal(front, prob.front0)
     np.testing.assert_array_equal(rear, prob.rear0)
     assert front.flags.c_contiguous and front.dtype == np.float32
+
+
+# --------------------------------------------------------------------------- threads (figures --workers)
+WAIT_S = 60       # bounded waits on events: only a deadlock (a bug) ever reaches them
+
+
+def _run_core(prob, iterations, **kw):
+    core = ExactCore(prob, **kw)
+    core.upload_layers(prob.front0, prob.rear0)
+    e0, hist = core.iterate(iterations)
+    return core, core.download_layers(), [e0] + [h["energy"] for h in hist]
+
+
+def _in_threads(*fns):
+    """Run ``fns`` in one thread each, started together; their results (exceptions re-raised)."""
+    import threading
+
+    out = [None] * len(fns)
+    start = threading.Barrier(len(fns))
+
+    def target(k):
+        try:
+            start.wait(WAIT_S)
+            out[k] = ("ok", fns[k]())
+        except BaseException as e:                   # noqa: BLE001 - handed to the main thread
+            out[k] = ("error", e)
+
+    threads = [threading.Thread(target=target, args=(k,), name=f"t{k + 1}") for k in range(len(fns))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(4 * WAIT_S)
+        assert not t.is_alive(), "a factorization thread hung"
+    for kind, value in out:
+        if kind == "error":
+            raise value
+    return [value for _, value in out]
+
+
+def test_gc_pause_is_counted_over_threads():
+    """gc stays disabled until the *last* thread leaves the pause: thread A enters, B enters,
+    A leaves while B is still inside (a per-call save/restore would re-enable gc under B's
+    recording here), B leaves and gc is back on. Re-entrant in one thread too."""
+    import threading
+
+    reg = FrozenSteps()
+    a_in, b_in, a_out = threading.Event(), threading.Event(), threading.Event()
+    seen = {}
+
+    def a():
+        with reg.gc_paused():
+            a_in.set()
+            assert b_in.wait(WAIT_S)
+        a_out.set()
+
+    def b():
+        assert a_in.wait(WAIT_S)
+        with reg.gc_paused():
+            b_in.set()
+            assert a_out.wait(WAIT_S)
+            seen["b_after_a_left"] = gc.isenabled()
+            with reg.gc_paused():
+                pass
+            seen["b_after_nested"] = gc.isenabled()
+
+    _in_threads(a, b)
+    assert seen == {"b_after_a_left": False, "b_after_nested": False}
+    assert gc.isenabled()
+
+
+def _two_problems():
+    d1 = lfsim.Display.prototype().crop(38, 26)
+    e1 = lfsim.eyes_from_head([0.01, 0.0, 0.75])
+    p1 = prepare(planes_views(e1, d1, seed=31), e1, d1, rank=2, beta=0.3, iterations=0, seed=2)
+    d2 = lfsim.Display.prototype().crop(26, 38)
+    e2 = lfsim.conventional_eyes(12.0, 3, 0.7)
+    p2 = prepare(planes_views(e2, d2, seed=32), e2, d2, rank=3, beta=0.3, iterations=0, seed=3)
+    return p1, p2
+
+
+def test_threads_record_their_own_core_concurrently():
+    """Two threads record the frozen steps of different problems at the same time: each
+    recording runs its own thread's core, and each thread gets its own problem's masks, equal
+    bit for bit to a sequential run and to the float64 reference.
+
+    The interleaving is forced with events: thread 1 enters its step only after thread 2 has
+    entered ``iterate`` and thread 2's recording waits until thread 1's is running too. A
+    registry that reaches "the iterating core" through one process-wide stack hands thread 1
+    the core of thread 2."""
+    import threading
+
+    p1, p2 = _two_problems()
+    FROZEN_STEPS.clear()                               # both steps are recorded in the threads
+    two_entered, one_stepping = threading.Event(), threading.Event()
+    calls = set()
+
+    def instrument(core, name):
+        step, consts = core._step, core._consts
+        first = [True]
+
+        def step_w(*args):
+            me = threading.current_thread().name
+            calls.add((name, me))
+            if me == "t1":
+                one_stepping.set()
+            elif not one_stepping.is_set():
+                assert one_stepping.wait(WAIT_S)
+            return step(*args)
+
+        def consts_w():
+            if first[0]:
+                first[0] = False
+                if name == "one":
+                    assert two_entered.wait(WAIT_S)
+                else:
+                    two_entered.set()
+            return consts()
+
+        core._step, core._consts = step_w, consts_w
+
+    def job(p, name):
+        core = ExactCore(p)
+        instrument(core, name)
+        core.upload_layers(p.front0, p.rear0)
+        e0, hist = core.iterate(3)
+        return core.download_layers(), [e0] + [h["energy"] for h in hist]
+
+    got = _in_threads(lambda: job(p1, "one"), lambda: job(p2, "two"))
+    assert calls == {("one", "t1"), ("two", "t2")}
+    for p, (layers, energies) in zip((p1, p2), got):
+        _, seq, seq_e = _run_core(p, 3)
+        np.testing.assert_array_equal(layers[0], seq[0])
+        np.testing.assert_array_equal(layers[1], seq[1])
+        assert energies == seq_e
+        _check_against_reference(p.views, p.eyes, p.display, rank=p.rank, beta=0.3, iterations=3,
+                                 front0=p.front0, rear0=p.rear0, history=[{"energy": e} for e in energies[1:]],
+                                 front=layers[0], rear=layers[1], initial_energy=energies[0])
+
+
+def test_threads_same_shapes_share_one_frozen_step():
+    """Threads factorizing different targets of the same shapes at once share one frozen step
+    (no extra recording) and each gets the masks of its own targets, as run sequentially."""
+    d = lfsim.Display.prototype().crop(34, 24)
+    eyes = lfsim.eyes_from_head([0.0, 0.0, 0.75])
+    probs = [prepare(planes_views(eyes, d, seed=40 + k), eyes, d, rank=2, beta=0.3, iterations=0, seed=k)
+             for k in range(3)]
+    FROZEN_STEPS.clear()
+    seq = [_run_core(p, 4) for p in probs]
+    key = seq[0][0]._frozen_key()
+    assert all(core._frozen_key() == key for core, _, _ in seq), "precondition: one key"
+    n_rec = FROZEN_STEPS.get(seq[0][0].dr, key).n_recordings        # of a fresh step, sequentially
+    FROZEN_STEPS.clear()                                             # the threads record it anew
+    got = _in_threads(*[lambda p=p: _run_core(p, 4) for p in probs])
+    for (_, layers, energies), (_, s_layers, s_energies) in zip(got, seq):
+        np.testing.assert_array_equal(layers[0], s_layers[0])
+        np.testing.assert_array_equal(layers[1], s_layers[1])
+        assert energies == s_energies
+    assert FROZEN_STEPS.keys() == [key]
+    assert FROZEN_STEPS.get(seq[0][0].dr, key).n_recordings == n_rec  # recorded once, replayed by the others
+    assert not np.array_equal(seq[0][1][0], seq[1][1][0])      # the targets differ
+
+
+def test_frozen_steps_bounded_lru():
+    """The registry keeps at most ``maxsize`` frozen functions, evicting the least recently
+    used one; a bad bound is refused."""
+    import drjit as dr
+
+    reg = FrozenSteps(maxsize=3)
+    fns = {k: reg.get(dr, ("llvm", k)) for k in range(3)}
+    assert reg.get(dr, ("llvm", 0)) is fns[0]                  # a hit: 0 is now the most recent
+    reg.get(dr, ("llvm", 3))
+    assert reg.keys() == [("llvm", 2), ("llvm", 0), ("llvm", 3)] and len(reg) == 3   # 1 evicted
+    assert reg.get(dr, ("llvm", 1)) is not fns[1]              # comes back as a new function
+    assert len(reg) == 3
+    for bad in (0, -2, 1.5, True):
+        with pytest.raises(ValueError, match="maxsize must be an integer >= 1"):
+            FrozenSteps(maxsize=bad)
+    assert FROZEN_STEPS.maxsize == 32
+
+
+def test_many_shapes_stay_within_the_bound_and_stay_correct(monkeypatch):
+    """Many shapes in one process (an evaluation sweep): the process registry never holds more
+    than its bound, and a shape whose step was evicted records it again with the same result."""
+    monkeypatch.setattr(FROZEN_STEPS, "maxsize", 2)
+    FROZEN_STEPS.clear()
+    eyes = lfsim.eyes_from_head([0.0, 0.0, 0.75])
+    first = None
+    for W, H in [(20, 14), (22, 14), (24, 14), (26, 14), (20, 14)]:
+        d = lfsim.Display.prototype().crop(W, H)
+        res = factorize(planes_views(eyes, d, seed=W), eyes, d, rank=2, beta=0.3, iterations=2, seed=1)
+        assert len(FROZEN_STEPS) <= 2
+        first = res if first is None else first
+    np.testing.assert_array_equal(res.masks.front, first.masks.front)     # (20, 14) again, re-recorded
+    np.testing.assert_array_equal(res.masks.rear, first.masks.rear)

@@ -30,11 +30,13 @@ from . import exact as _exact
 from . import paper_shader as _paper_shader
 from .compare import compare_methods
 from .exact import Factorizer, RayOperator
+from .options import DEFAULT_OPTIONS, CoreOptions, resolve_options
 
 __all__ = ["factorize", "Factorizer", "FactorizeResult", "METHODS", "reconstruct", "compare_methods",
-           "INIT_RANGE", "estimate_bytes", "check_size", "target_warnings"]
+           "CoreOptions", "DEFAULT_OPTIONS", "INIT_RANGE", "estimate_bytes", "check_size", "target_warnings"]
 
-#: name -> implementation ``run(problem, *, backend, callback, history_psnr) -> FactorizeResult``
+#: name -> implementation
+#: ``run(problem, *, backend, callback, history_psnr, options) -> FactorizeResult``
 METHODS = {
     "exact": _exact.run,
     "paper-shader": _paper_shader.run,
@@ -43,7 +45,8 @@ METHODS = {
 
 def factorize(views, eyes, display: Display, *, rank: int, beta, iterations: int, method: str = "exact",
               init=None, seed: int = 0, clamp: bool = True, backend: str | None = None, weights=None,
-              ray_gain=None, eps: float = 1e-9, callback=None, history_psnr: bool = True) -> FactorizeResult:
+              ray_gain=None, eps: float = 1e-9, callback=None, history_psnr: bool = True,
+              options: CoreOptions | None = None) -> FactorizeResult:
     """Factorize target views into T front and T rear masks.
 
     Minimises ``½ Σ_i Σ_p W_i(p) ‖β L_i(p) − g_i(p) R_i(p)‖²`` over ``0 ≤ F, G ≤ 1`` with
@@ -86,6 +89,9 @@ def factorize(views, eyes, display: Display, *, rank: int, beta, iterations: int
         Called with each history entry as soon as it is known.
     history_psnr : bool
         Record the PSNR per iteration.
+    options : CoreOptions, optional
+        Performance options of the Dr.Jit core (default :data:`DEFAULT_OPTIONS`); they change
+        speed and memory only, never the result (``docs/factorization.md``, *Options*).
 
     Returns
     -------
@@ -110,17 +116,14 @@ def factorize(views, eyes, display: Display, *, rank: int, beta, iterations: int
     impl = METHODS.get(method)
     if impl is None:
         raise ValueError(f"unknown factorization method {method!r}; valid methods: {', '.join(sorted(METHODS))}")
+    options = resolve_options(options)
     prob = prepare(views, eyes, display, rank=rank, beta=beta, iterations=iterations, init=init,
                    seed=seed, weights=weights, ray_gain=ray_gain, eps=eps, clamp=clamp)
-    return impl(prob, backend=backend, callback=callback, history_psnr=history_psnr)
+    return impl(prob, backend=backend, callback=callback, history_psnr=history_psnr, options=options)
 
 
-#: Rays per kernel launch of :func:`reconstruct` (views are processed in groups of at most
-#: this many pixels, so memory stays bounded for hundreds of views).
-RECONSTRUCT_RAYS = 1 << 23
-
-
-def reconstruct(masks, eyes, display: Display | None = None, *, backend: str | None = None) -> np.ndarray:
+def reconstruct(masks, eyes, display: Display | None = None, *, backend: str | None = None,
+                options: CoreOptions | None = None, **overrides) -> np.ndarray:
     """Perceived views of an ideal multiplicative stack, time-averaged over the T sub-frames.
 
     The exact method's forward operator (:class:`lfsim.factorization.exact.RayOperator`) on
@@ -135,13 +138,18 @@ def reconstruct(masks, eyes, display: Display | None = None, *, backend: str | N
         Default: ``masks.display``.
     backend : {"llvm", "cuda"}, optional
         Dr.Jit backend (default llvm).
+    options : CoreOptions, optional
+        Of the options, ``reconstruct_rays`` is used: views are processed in groups of at most
+        that many view pixels (default 2²³), so memory stays bounded for hundreds of views.
+    **overrides
+        Single options replacing those of ``options`` (``reconstruct_rays=...``).
 
     Returns
     -------
     (N, H, W, 3) float32
         ``(1/T) Σ_t F_t(x_F) G_t(x_G)`` (bilinear); 0 for unconstrained (out-of-window) rays.
     """
-
+    options = resolve_options(options, **overrides)
     if isinstance(masks, Masks):
         front, rear = masks.front, masks.rear
         display = masks.display if display is None else display
@@ -156,7 +164,7 @@ def reconstruct(masks, eyes, display: Display | None = None, *, backend: str | N
         raise ValueError(f"masks must be (T, {H}, {W}, 3) for a {W}x{H} display, got {front.shape} / {rear.shape}")
     eyes = check_eyes(eyes, display=display)
     N, T = eyes.shape[0], front.shape[0]
-    group = max(1, RECONSTRUCT_RAYS // (H * W))
+    group = max(1, options.reconstruct_rays // (H * W))
     op = RayOperator(display, T, backend)
     op.upload_layers(front, rear)
     out = np.empty((N, H, W, 3), dtype=np.float32)

@@ -9,6 +9,7 @@ import numpy as np
 from .._console import warn
 from ..geometry import Display, check_eyes
 from ..masks import Masks
+from .options import DEFAULT_OPTIONS
 
 __all__ = ["Problem", "FactorizeResult", "prepare", "random_init", "INIT_RANGE", "estimate_bytes",
            "check_size", "target_warnings", "BLACK_LEVEL"]
@@ -23,7 +24,7 @@ BLACK_LEVEL = 1.0 / 255.0
 #: Host memory of tracing and compiling the core's kernels per sub-frame and unrolled view,
 #: bytes. Measured (peak RSS, LLVM backend, 16x12 window, 2 views): +17 MiB from T = 2 to 16,
 #: +77 MiB to T = 64, i.e. about 0.6 MiB per T and view; rounded up. The kernels unroll the
-#: 3T values of a texel and (up to ``UNROLL_VIEWS``) the views, so their size grows with both.
+#: 3T values of a texel and (up to ``CoreOptions.unroll_views``) the views, so their size grows with both.
 KERNEL_BYTES_PER_RANK_VIEW = 1 << 20
 
 
@@ -113,7 +114,7 @@ def estimate_bytes(N: int, H: int, W: int, rank: int) -> int:
     * host: views and βL ``6·N·HW``, β per ray ``N·HW``, initial, downloaded and returned
       masks ``18·T·HW``;
     * kernels: tracing and LLVM compilation, :data:`KERNEL_BYTES_PER_RANK_VIEW` per sub-frame
-      and unrolled view (the texel pass unrolls at most ``UNROLL_VIEWS`` views).
+      and unrolled view (the texel pass unrolls at most ``DEFAULT_OPTIONS.unroll_views`` views).
 
     All counts are float32 (4 bytes). The paper-shader method has buffers of the same sizes.
     """
@@ -124,7 +125,7 @@ def estimate_bytes(N: int, H: int, W: int, rank: int) -> int:
     PL, PR = next_pow2(C), next_pow2(C + 3)
     device = 4 * (4 * HW * PL + 3 * N * HW * PR + 9 * N * HW)
     host = 4 * (7 * N * HW + 18 * T * HW)
-    kernels = KERNEL_BYTES_PER_RANK_VIEW * T * min(N, 8)
+    kernels = KERNEL_BYTES_PER_RANK_VIEW * T * min(N, DEFAULT_OPTIONS.unroll_views)
     return device + host + kernels
 
 

@@ -25,7 +25,9 @@ from __future__ import annotations
 import contextlib
 import gc
 import math
+import threading
 import time
+from collections import OrderedDict
 
 import numpy as np
 
@@ -35,15 +37,9 @@ from ._common import FactorizeResult, Problem, check_size, prepare
 from ..backends import jit_backend as _backend
 from ..backends import next_pow2
 from ..raymap import build_tables
+from .options import CoreOptions, resolve_options
 
-__all__ = ["RayOperator", "ExactCore", "Factorizer", "run"]
-
-#: Views up to this count are unrolled in the texel pass; more use a recorded (symbolic) loop.
-UNROLL_VIEWS = 8
-#: The same for the rear layer's texel pass: with more views its loop is faster than the
-#: unrolled kernel (960×540, 8 views: 225–290 vs 370–400 ms per pass; 2 views: no difference).
-#: The loop visits the views in the same order, so the result is bit-identical (tested).
-UNROLL_VIEWS_REAR = 4
+__all__ = ["RayOperator", "ExactCore", "Factorizer", "FrozenSteps", "FROZEN_STEPS", "run"]
 
 
 class RayOperator:
@@ -220,10 +216,6 @@ class RayOperator:
 class ExactCore(RayOperator):
     """Device state and kernels of the exact method for one problem.
 
-    ``branch_extra`` (class attribute, default True): put the front layer's rare third
-    contributing view pixel per axis behind a symbolic ``if`` (False: always gather it; the
-    benchmark compares both).
-
     Parameters
     ----------
     prob : Problem
@@ -231,14 +223,19 @@ class ExactCore(RayOperator):
     backend : {"llvm", "cuda"}, optional
     history_psnr : bool
         Also accumulate the PSNR term in the ray pass.
+    options : CoreOptions, optional
+        Performance options (default :data:`lfsim.factorization.options.DEFAULT_OPTIONS`).
+    **overrides
+        Single options replacing those of ``options``, e.g. ``freeze=False``, ``unroll_views=4``
+        (:class:`~lfsim.factorization.options.CoreOptions`; TypeError for an unknown name).
+
+    A core is used by one thread at a time; cores in different threads are independent and
+    share the frozen steps safely (:class:`FrozenSteps`).
     """
 
-    branch_extra = True
-    fused_energy = True
-    energy_reduce = "rows"
-    use_freeze = True
-
-    def __init__(self, prob: Problem, backend: str | None = None, *, history_psnr: bool = True):
+    def __init__(self, prob: Problem, backend: str | None = None, *, history_psnr: bool = True,
+                 options: CoreOptions | None = None, **overrides):
+        self.options = resolve_options(options, **overrides)
         super().__init__(prob.display, prob.rank, backend)
         self.prob = prob
         N = prob.N
@@ -256,12 +253,15 @@ class ExactCore(RayOperator):
     def _frozen(self):
         """The frozen step shared by every core of this backend and static parameters.
 
-        Keyed (:func:`_frozen_step`) by the ``static`` tuple of :meth:`_consts`, which holds
-        every Python-level parameter the kernels are traced with (shapes, tap counts, flags,
+        Keyed (:meth:`FrozenSteps.get`) by the ``static`` tuple of :meth:`_consts`, which holds
+        every Python-level parameter the kernels are traced with (shapes, tap counts, options,
         class); within one, Dr.Jit keys recordings by the device arrays' types and sizes. So
         cores of the same shapes and settings share one recording and never re-trace.
         """
-        return _frozen_step(self.dr, (self.backend, self._static()))
+        return FROZEN_STEPS.get(self.dr, self._frozen_key())
+
+    def _frozen_key(self) -> tuple:
+        return (self.backend, self._static())
 
     def set_geometry(self, eyes, mask) -> None:
         """(Re)build the sampling tables for new eyes (same count N) and constrained mask.
@@ -408,7 +408,7 @@ class ExactCore(RayOperator):
                 for dy in range(Ky):
                     acc(num, den, dy, dx)
                 return num, den
-            num, den = (dr.if_stmt((num, den), wxs[dx] != 0, extra_col, keep) if self.branch_extra
+            num, den = (dr.if_stmt((num, den), wxs[dx] != 0, extra_col, keep) if self.options.branch_extra
                         else extra_col(num, den))
         for dy in range(2, Ky):
             def extra_row(num, den, dy=dy):
@@ -416,7 +416,7 @@ class ExactCore(RayOperator):
                 for dx in bxs:
                     acc(num, den, dy, dx)
                 return num, den
-            num, den = (dr.if_stmt((num, den), wys[dy] != 0, extra_row, keep) if self.branch_extra
+            num, den = (dr.if_stmt((num, den), wys[dy] != 0, extra_row, keep) if self.options.branch_extra
                         else extra_row(num, den))
         return num, den
 
@@ -434,7 +434,8 @@ class ExactCore(RayOperator):
         texel = l * W + k
         num = [dr.zeros(m.Float, n) for _ in range(C)]
         den = [dr.zeros(m.Float, n) for _ in range(C)]
-        if self.N <= (UNROLL_VIEWS_REAR if layer == "G" else UNROLL_VIEWS):
+        opt = self.options
+        if self.N <= (opt.unroll_views_rear if layer == "G" else opt.unroll_views):
             for i in range(self.N):
                 num, den = self._texel_body(layer, i, l, k, ray, num, den)
         else:
@@ -505,11 +506,11 @@ class ExactCore(RayOperator):
     def _energy(self, packets, e, ep):
         """Evaluate ``packets`` and reduce the energy (and PSNR) terms, in the same kernel.
 
-        With ``fused_energy`` the per-ray terms are summed in float64 inside the ray pass
+        With ``options.fused_energy`` the per-ray terms are summed in float64 inside the ray pass
         (:meth:`_energy_acc`); otherwise they are stored and summed by ``dr.sum``.
         """
         dr = self.dr
-        if not self.fused_energy:
+        if not self.options.fused_energy:
             dr.eval(packets)
             return self._reduce(e, ep)
         acc = self._energy_acc(e, ep)
@@ -533,7 +534,7 @@ class ExactCore(RayOperator):
     def _energy_acc(self, e, ep):
         """Float64 partial sums of the per-ray energy / PSNR terms (a device buffer).
 
-        ``energy_reduce`` (class attribute) picks the reduction fused into the ray pass:
+        ``options.energy_reduce`` picks the reduction fused into the ray pass:
         ``"rows"`` (default) adds each ray's terms into the slot of its view row (``2·N·H``
         float64 slots, summed on the host by :meth:`_acc_values`): a SIMD vector of lanes of one
         row does one atomic, and the two threads work on different rows, so their atomics do not
@@ -541,7 +542,7 @@ class ExactCore(RayOperator):
         one atomic per vector on the same line from every thread).
         """
         dr, m = self.dr, self.m
-        if self.energy_reduce == "local":
+        if self.options.energy_reduce == "local":
             acc = dr.zeros(m.Float64, 2)
             slot = m.UInt32(0)
         else:
@@ -564,10 +565,10 @@ class ExactCore(RayOperator):
         static = tuple(sorted((k, v) for k, v in self.tab.items() if k.startswith("K")))
         static += (("cls", f"{type(self).__module__}.{type(self).__qualname__}"),
                    ("shape", (self.N, self.H, self.W, self.T, self.PL, self.PR)),
-                   ("unroll", (UNROLL_VIEWS, UNROLL_VIEWS_REAR)),
-                   ("fused_energy", bool(self.fused_energy)), ("gain", self.gain is not None),
-                   ("invb2_scalar", self.dr.width(self.invb2) == 1), ("branch_extra", bool(self.branch_extra)),
-                   ("psnr", bool(self.psnr)), ("energy_reduce", self.energy_reduce),
+                   ("unroll", (self.options.unroll_views, self.options.unroll_views_rear)),
+                   ("fused_energy", self.options.fused_energy), ("gain", self.gain is not None),
+                   ("invb2_scalar", self.dr.width(self.invb2) == 1), ("branch_extra", self.options.branch_extra),
+                   ("psnr", bool(self.psnr)), ("energy_reduce", self.options.energy_reduce),
                    ("eps", self.eps), ("clamp", self.clamp))
         return static
 
@@ -610,9 +611,8 @@ class ExactCore(RayOperator):
     def iterate(self, iterations: int, callback=None):
         """Run ``iterations`` iterations from the uploaded layers; returns (e0, history).
 
-        With ``use_freeze`` (class attribute) the iteration is a ``dr.freeze`` function: traced
-        and recorded once per configuration (:attr:`_frozen`), then replayed without Python
-        tracing. The geometry and targets are inputs of the recording and the Python-level
+        With ``options.freeze`` the iteration is a ``dr.freeze`` function: traced and recorded
+        once per configuration (:data:`FROZEN_STEPS`), then replayed without Python tracing. The geometry and targets are inputs of the recording and the Python-level
         kernel parameters (tap counts, flags, shapes) select the frozen function, so new eyes,
         new targets or a new core of the same shapes replay the same recording with correct
         results.
@@ -624,7 +624,13 @@ class ExactCore(RayOperator):
         pass), so the entries sum to the wall time of the call.
         """
         dr = self.dr
-        step = self._frozen if self.use_freeze else self._step
+        if self.options.freeze:
+            key = self._frozen_key()
+
+            def step(*args):
+                return FROZEN_STEPS.call(self, key, *args)
+        else:
+            step = self._step
         t0 = time.perf_counter()
         Fs = self.sample_pass("F")
         hist = []
@@ -632,8 +638,7 @@ class ExactCore(RayOperator):
         step_seconds = 0.0                       # wall time of the step computing iteration `it`
         for it in range(iterations + 1):
             if it < iterations:
-                with _gc_paused(), _active(self):
-                    Fb, Gb, Fs_new, acc = step(self._consts(), self.Fb, self.Gb, Fs)
+                Fb, Gb, Fs_new, acc = step(self._consts(), self.Fb, self.Gb, Fs)
                 E, sq = self._acc_values(acc.numpy())         # energy of the state before step
             else:
                 Gs, e, ep = self.ray_pass("G", Fs)          # energy of the final state
@@ -656,65 +661,137 @@ class ExactCore(RayOperator):
         return e0, hist
 
 
-#: cores inside :meth:`ExactCore.iterate` (innermost last): the shared frozen steps call the
-#: innermost one's ``_step`` while Dr.Jit records; a replay runs no Python at all
-_ACTIVE: list = []
-#: (backend, static parameters) -> the ``dr.freeze`` function shared by all cores with them
-_FROZEN: dict = {}
+class FrozenSteps:
+    """The ``dr.freeze`` iteration steps shared by all exact cores, and the gc pause around them.
 
+    One frozen function per key ``(backend, static parameters)`` (:meth:`ExactCore._static`):
+    Dr.Jit keys its recordings on the device arrays' types and sizes but not on plain Python
+    values among the inputs, so every Python-level parameter the kernels are traced with
+    selects its own frozen function here. A frozen function calls ``_step`` of the core that is
+    iterating *in the calling thread*; it reaches that core through a default argument, which
+    ``dr.freeze`` does not add to the inputs it keys recordings on (a module global or a closure
+    would put the core object itself into the key: one recording per core).
 
-def _shared_step(consts, Fb, Gb, Fs, _cores=_ACTIVE):
-    """The frozen iteration: ``_step`` of the core that is iterating (see :data:`_ACTIVE`).
+    Parameters
+    ----------
+    maxsize : int
+        Frozen functions kept (least recently used evicted first). Each holds its recordings
+        (the traced kernel sequence of one iteration, a few MB of host memory at most) and is
+        keyed by the shapes, tap counts and options, so a process that factorizes many shapes
+        (an evaluation sweep: crops, view counts and ranks) would otherwise grow without bound.
+        The default 32 is well above the shapes one figure family interleaves (a handful) and
+        a live loop (one per tap-count pattern, usually 1–3); an evicted shape only costs a new
+        recording (one traced iteration, ≈ 40–160 ms at 480×270) when it comes back.
 
-    ``dr.freeze`` adds the *global names* a function reads (and its closure) to the inputs it
-    keys recordings on; reaching the core through a module global would put the core object
-    itself into the key (a recording per core). The default argument is invisible to it.
+    Notes
+    -----
+    Thread safety (``lfsim figures --workers`` runs cases in threads of one process):
+
+    * :meth:`get`, :meth:`call`, :meth:`keys`, :meth:`clear` and ``len()`` are thread-safe: the registry and
+      its LRU order are guarded by one ``threading.Lock``;
+    * each frozen function is run by one thread at a time (a lock per key, held for the whole
+      call), so threads factorizing the same shapes share one recording and take turns on it;
+      threads with different keys run concurrently;
+    * the core a recording calls is looked up in a per-thread stack, so a thread never records
+      another thread's core;
+    * :meth:`gc_paused` is re-entrant and thread-safe: garbage collection is disabled while any
+      thread is inside it and re-enabled when the last one leaves (only if it was enabled when
+      the first one entered);
+    * not thread-safe: one :class:`ExactCore` (or :class:`Factorizer`) used from two threads at
+      once; a core holds its own layers and tables, so use one per thread.
     """
-    return _cores[-1]._step(consts, Fb, Gb, Fs)
+
+    def __init__(self, maxsize: int = 32):
+        if isinstance(maxsize, bool) or int(maxsize) != maxsize or maxsize < 1:
+            raise ValueError(f"maxsize must be an integer >= 1, got {maxsize!r}")
+        self.maxsize = int(maxsize)
+        self._lock = threading.Lock()
+        self._steps: OrderedDict = OrderedDict()      # key -> (frozen function, its lock)
+        local = self._local = threading.local()
+
+        def shared_step(consts, Fb, Gb, Fs, _local=local):
+            # the innermost core iterating in this thread (see the class docstring)
+            return _local.cores[-1]._step(consts, Fb, Gb, Fs)
+
+        self._shared_step = shared_step
+        self._gc_lock = threading.Lock()
+        self._gc_depth = 0
+        self._gc_restore = False
+
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self._steps)
+
+    def keys(self) -> list:
+        """The keys held, least recently used first."""
+        with self._lock:
+            return list(self._steps)
+
+    def _entry(self, dr, key):
+        with self._lock:
+            entry = self._steps.get(key)
+            if entry is None:
+                entry = self._steps[key] = (dr.freeze(self._shared_step), threading.Lock())
+                while len(self._steps) > self.maxsize:
+                    self._steps.popitem(last=False)      # a thread still calling it keeps its reference
+            else:
+                self._steps.move_to_end(key)
+            return entry
+
+    def get(self, dr, key):
+        """The frozen function for ``key`` = (backend, static parameters), made on first use."""
+        return self._entry(dr, key)[0]
+
+    def call(self, core, key, *args):
+        """Run the frozen step of ``key`` for ``core`` (``core._step(*args)`` when recording),
+        with garbage collection paused."""
+        fn, lock = self._entry(core.dr, key)
+        cores = getattr(self._local, "cores", None)
+        if cores is None:
+            cores = self._local.cores = []
+        with lock, self.gc_paused():
+            cores.append(core)
+            try:
+                return fn(*args)
+            finally:
+                cores.pop()
+
+    def clear(self) -> None:
+        """Drop every frozen function (and so its recordings)."""
+        with self._lock:
+            self._steps.clear()
+
+    @contextlib.contextmanager
+    def gc_paused(self):
+        """No Python garbage collection while a frozen function records or replays.
+
+        A collection inside a ``dr.freeze`` recording may free an unrelated Dr.Jit array that
+        wraps host memory; its release callback cannot be recorded and Dr.Jit 1.5 aborts the
+        process (``RecordThreadState::enqueue_host_func(): this function cannot be recorded``).
+        gc is process-wide, so the pause is counted over all threads (see the class notes).
+        """
+        with self._gc_lock:
+            if self._gc_depth == 0:
+                self._gc_restore = gc.isenabled()
+                gc.disable()
+            self._gc_depth += 1
+        try:
+            yield
+        finally:
+            with self._gc_lock:
+                self._gc_depth -= 1
+                if self._gc_depth == 0 and self._gc_restore:
+                    gc.enable()
 
 
-def _frozen_step(dr, key):
-    """The ``dr.freeze`` of :func:`_shared_step` for ``key`` = (backend, static parameters).
-
-    One frozen function per key: Dr.Jit keys its recordings on the device arrays' types and
-    sizes but not on plain Python values among the inputs, so every Python-level parameter
-    the kernels are traced with selects its own frozen function here.
-    """
-    f = _FROZEN.get(key)
-    if f is None:
-        f = _FROZEN[key] = dr.freeze(_shared_step)
-    return f
+#: The process's frozen steps (:class:`FrozenSteps`), shared by all exact cores.
+FROZEN_STEPS = FrozenSteps()
 
 
-@contextlib.contextmanager
-def _active(core):
-    _ACTIVE.append(core)
-    try:
-        yield
-    finally:
-        _ACTIVE.pop()
-
-
-@contextlib.contextmanager
-def _gc_paused():
-    """No Python garbage collection while a frozen function records or replays.
-
-    A collection inside a ``dr.freeze`` recording may free an unrelated Dr.Jit array that wraps
-    host memory; its release callback cannot be recorded and Dr.Jit 1.5 aborts the process
-    (``RecordThreadState::enqueue_host_func(): this function cannot be recorded``).
-    """
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
-
-
-def run(prob: Problem, *, backend=None, callback=None, history_psnr=True) -> FactorizeResult:
-    """Factorize ``prob`` with the exact method."""
-    core = ExactCore(prob, backend, history_psnr=history_psnr)
+def run(prob: Problem, *, backend=None, callback=None, history_psnr=True,
+        options: CoreOptions | None = None) -> FactorizeResult:
+    """Factorize ``prob`` with the exact method (``options``: :class:`CoreOptions`)."""
+    core = ExactCore(prob, backend, history_psnr=history_psnr, options=options)
     core.upload_layers(prob.front0, prob.rear0)
     e0, hist = core.iterate(prob.iterations, callback)
     front, rear = core.download_layers()
@@ -745,6 +822,8 @@ class Factorizer:
     eps : float
     history_psnr : bool
         As for :func:`lfsim.factorize`.
+    options : CoreOptions, optional
+        Performance options of the core (:mod:`lfsim.factorization.options`).
 
     Examples
     --------
@@ -754,11 +833,12 @@ class Factorizer:
     """
 
     def __init__(self, display, *, rank: int, n_views: int, backend: str | None = None, clamp: bool = True,
-                 eps: float = 1e-9, history_psnr: bool = True):
+                 eps: float = 1e-9, history_psnr: bool = True, options: CoreOptions | None = None):
         if isinstance(n_views, bool) or int(n_views) != n_views or n_views < 1:
             raise ValueError(f"n_views must be an integer >= 1, got {n_views!r}")
         if isinstance(rank, bool) or int(rank) != rank or rank < 1:
             raise ValueError(f"rank must be an integer >= 1, got {rank!r}")
+        self.options = resolve_options(options)             # not a CoreOptions: fail now
         _backend(backend)                                   # unknown / unavailable backend: fail now
         if isinstance(display, Display):
             check_size(int(n_views), *display.shape, int(rank))   # too big for memory: fail now
@@ -786,7 +866,8 @@ class Factorizer:
             raise ValueError(f"this Factorizer was built for {self.n_views} views, got {prob.N}")
         core = self.core
         if core is None:
-            core = self.core = ExactCore(prob, self.backend, history_psnr=self.history_psnr)
+            core = self.core = ExactCore(prob, self.backend, history_psnr=self.history_psnr,
+                                         options=self.options)
         else:
             core.prob = prob
             core.set_geometry(prob.eyes, prob.mask)

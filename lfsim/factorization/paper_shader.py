@@ -36,7 +36,8 @@ import numpy as np
 
 from ._common import FactorizeResult, Problem
 from ..raymap import shader_inverse, taps_from_x0
-from .exact import UNROLL_VIEWS, ExactCore, _masks
+from .exact import ExactCore, _masks
+from .options import CoreOptions
 
 __all__ = ["PaperShaderCore", "run", "shader_tables", "shader_affine"]
 
@@ -97,10 +98,17 @@ def shader_tables(eyes, display):
 
 
 class PaperShaderCore(ExactCore):
-    """Device state of the shader method; inherits the exact energy evaluation."""
+    """Device state of the shader method; inherits the exact energy evaluation.
 
-    def __init__(self, prob: Problem, backend=None, *, history_psnr: bool = True):
-        super().__init__(prob, backend, history_psnr=history_psnr)
+    Parameters as for :class:`~lfsim.factorization.exact.ExactCore`; of the options, the
+    update uses ``unroll_views`` (views unrolled in ``update_Layer_F/G``) and the energy
+    evaluation ``branch_extra``, ``fused_energy`` and ``energy_reduce`` (``freeze`` is unused:
+    the shader passes are not frozen).
+    """
+
+    def __init__(self, prob: Problem, backend=None, *, history_psnr: bool = True,
+                 options: CoreOptions | None = None, **overrides):
+        super().__init__(prob, backend, history_psnr=history_psnr, options=options, **overrides)
         st = shader_tables(prob.eyes, prob.display)
         tab = self.tab
         for L in ("F", "G"):
@@ -167,7 +175,7 @@ class PaperShaderCore(ExactCore):
         k = q - l * W
         s = [dr.zeros(m.Float, n) for _ in range(C)]
         t = [dr.zeros(m.Float, n) for _ in range(C)]
-        if self.N <= UNROLL_VIEWS:
+        if self.N <= self.options.unroll_views:
             for i in range(self.N):
                 s, t = self._shader_body(X, i, l, k, rec, s, t)
         else:
@@ -215,12 +223,13 @@ class PaperShaderCore(ExactCore):
         return e0, hist
 
 
-def run(prob: Problem, *, backend=None, callback=None, history_psnr=True) -> FactorizeResult:
-    """Factorize ``prob`` with the reproduced paper shader."""
+def run(prob: Problem, *, backend=None, callback=None, history_psnr=True,
+        options: CoreOptions | None = None) -> FactorizeResult:
+    """Factorize ``prob`` with the reproduced paper shader (``options``: :class:`CoreOptions`)."""
     if prob.gain is not None:
         raise ValueError("method 'paper-shader' does not model ray_gain (the shader has no panel "
                          "response); use method='exact'")
-    core = PaperShaderCore(prob, backend, history_psnr=history_psnr)
+    core = PaperShaderCore(prob, backend, history_psnr=history_psnr, options=options)
     core.upload_layers(prob.front0, prob.rear0)
     e0, hist = core.iterate(prob.iterations, callback)
     front, rear = core.download_layers()

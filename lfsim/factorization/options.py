@@ -1,0 +1,100 @@
+"""Performance options of the Dr.Jit cores: one frozen dataclass, the defaults in one place.
+
+Every option changes only speed or memory, never a result: the masks are the same bit for bit
+and the energies the same to float64 summation-order rounding (tested in
+``tests/test_factorize.py``). ``docs/factorization.md`` (*Options*) has the table with what each
+option trades.
+
+Pass them as keyword-only arguments, Dr.Jit style, or as a whole :class:`CoreOptions`::
+
+    ExactCore(prob, backend, freeze=False, unroll_views=4)
+    factorize(views, eyes, display, rank=4, beta=0.1, iterations=50, options=CoreOptions(freeze=False))
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+__all__ = ["CoreOptions", "DEFAULT_OPTIONS", "resolve_options"]
+
+_ENERGY_REDUCE = ("rows", "local")
+
+
+@dataclass(frozen=True)
+class CoreOptions:
+    """Keyword-only performance switches of :class:`lfsim.factorization.exact.ExactCore`,
+    :class:`~lfsim.factorization.paper_shader.PaperShaderCore` and :func:`lfsim.reconstruct`.
+
+    Parameters
+    ----------
+    freeze : bool
+        Run each iteration of the exact method as one ``dr.freeze`` function (traced and
+        recorded once per shape and option set, then replayed without Python tracing). False:
+        trace every iteration, reuse the kernels from Dr.Jit's cache.
+    branch_extra : bool
+        Put the front layer's rare third contributing view pixel per axis behind a symbolic
+        ``if`` (False: always gather it).
+    fused_energy : bool
+        Reduce the energy and PSNR terms inside the ray pass (False: store them per ray and sum
+        them with ``dr.sum``; only the final energy pass of :meth:`ExactCore.iterate` uses it).
+    energy_reduce : {"rows", "local"}
+        The fused reduction: ``"rows"`` one float64 slot per view row (``2·N·H`` slots, summed
+        on the host), ``"local"`` all rays into 2 slots.
+    unroll_views : int
+        Views (>= 0) up to this count are unrolled in the front texel pass and in the
+        paper-shader update; more use a recorded (symbolic) ``dr.while_loop``.
+    unroll_views_rear : int
+        The same for the exact method's rear texel pass.
+    reconstruct_rays : int
+        Rays (>= 1) per kernel launch of :func:`lfsim.reconstruct`: views are processed in
+        groups of at most this many view pixels (at least one view per group), so memory stays
+        bounded for hundreds of views.
+    """
+
+    freeze: bool = True
+    branch_extra: bool = True
+    fused_energy: bool = True
+    energy_reduce: str = "rows"
+    unroll_views: int = 8
+    unroll_views_rear: int = 4
+    reconstruct_rays: int = 1 << 23
+
+    def __post_init__(self):
+        for name in ("freeze", "branch_extra", "fused_energy"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"option {name} must be True or False, got {getattr(self, name)!r}")
+        if self.energy_reduce not in _ENERGY_REDUCE:
+            raise ValueError(f"option energy_reduce must be one of {', '.join(map(repr, _ENERGY_REDUCE))}, "
+                             f"got {self.energy_reduce!r}")
+        for name, lo in (("unroll_views", 0), ("unroll_views_rear", 0), ("reconstruct_rays", 1)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+                raise ValueError(f"option {name} must be an integer >= {lo}, got {v!r}")
+
+
+#: The defaults (``CoreOptions()``).
+DEFAULT_OPTIONS = CoreOptions()
+
+
+def resolve_options(options: CoreOptions | None = None, **overrides) -> CoreOptions:
+    """``options`` (default :data:`DEFAULT_OPTIONS`) with ``overrides`` replaced.
+
+    Raises
+    ------
+    TypeError
+        ``options`` is not a :class:`CoreOptions`, or an override names no option.
+    ValueError
+        An option value outside its range (one line naming the option and the range).
+    """
+    if options is None:
+        options = DEFAULT_OPTIONS
+    elif not isinstance(options, CoreOptions):
+        raise TypeError(f"options must be a CoreOptions, got {type(options).__name__}")
+    if not overrides:
+        return options
+    valid = {f.name for f in dataclasses.fields(CoreOptions)}
+    unknown = sorted(set(overrides) - valid)
+    if unknown:
+        raise TypeError(f"unknown core option(s) {', '.join(unknown)}; valid options: {', '.join(sorted(valid))}")
+    return dataclasses.replace(options, **overrides)
