@@ -676,8 +676,8 @@ class FrozenSteps:
     ----------
     maxsize : int
         Frozen functions kept (least recently used evicted first). Each holds its recordings
-        (the traced kernel sequence of one iteration, a few MB of host memory at most) and is
-        keyed by the shapes, tap counts and options, so a process that factorizes many shapes
+        (the recorded kernel launches of one iteration, with the compiled kernels they keep
+        alive) and is keyed by the shapes, tap counts and options, so a process that factorizes many shapes
         (an evaluation sweep: crops, view counts and ranks) would otherwise grow without bound.
         The default 32 is well above the shapes one figure family interleaves (a handful) and
         a live loop (one per tap-count pattern, usually 1–3); an evicted shape only costs a new
@@ -687,8 +687,8 @@ class FrozenSteps:
     -----
     Thread safety (``lfsim figures --workers`` runs cases in threads of one process):
 
-    * :meth:`get`, :meth:`call`, :meth:`keys`, :meth:`clear` and ``len()`` are thread-safe: the registry and
-      its LRU order are guarded by one ``threading.Lock``;
+    * :meth:`get`, :meth:`call`, :meth:`keys`, :meth:`clear` and ``len()`` are thread-safe:
+      the registry and its LRU order are guarded by one ``threading.Lock``;
     * each frozen function is run by one thread at a time (a lock per key, held for the whole
       call), so threads factorizing the same shapes share one recording and take turns on it;
       threads with different keys run concurrently;
