@@ -624,3 +624,25 @@ def test_options_pass_through_factorize_and_change_nothing(method):
     if method == "exact":
         keys = [dict(k[1])["unroll"] for k in FROZEN_STEPS.keys()]
         assert keys == [(1, 4)]
+
+
+def test_compare_methods_passes_options():
+    """``compare_methods(..., options=...)`` reaches both methods' cores and the
+    reconstructions: no frozen step is made with ``freeze=False``, a bad value is refused, and
+    the numbers are those of the defaults."""
+    from lfsim.factorization import compare_methods
+    from lfsim.factorization.exact import FROZEN_STEPS
+
+    d = lfsim.Display.prototype().crop(28, 20)
+    eyes = lfsim.eyes_from_head([0.0, 0.0, 0.75])
+    views = planes_views(eyes, d, seed=12)
+    kw = dict(rank=2, beta=0.3, iterations=2, seed=4)
+    ref = compare_methods(views, eyes, d, **kw)
+    FROZEN_STEPS.clear()
+    got = compare_methods(views, eyes, d, **kw, options=CoreOptions(freeze=False, reconstruct_rays=28 * 20))
+    assert len(FROZEN_STEPS) == 0
+    for m in ("exact", "paper-shader"):
+        assert got["methods"][m]["psnr_db"] == ref["methods"][m]["psnr_db"]
+        assert got["methods"][m]["psnr_per_view_db"] == ref["methods"][m]["psnr_per_view_db"]
+    with pytest.raises(TypeError, match="options must be a CoreOptions"):
+        compare_methods(views, eyes, d, **kw, options=0)

@@ -500,3 +500,21 @@ def test_many_shapes_stay_within_the_bound_and_stay_correct(monkeypatch):
         first = res if first is None else first
     np.testing.assert_array_equal(res.masks.front, first.masks.front)     # (20, 14) again, re-recorded
     np.testing.assert_array_equal(res.masks.rear, first.masks.rear)
+
+
+def test_factorize_in_threads_both_methods_match_sequential():
+    """``factorize`` as the sweep's worker threads call it: the exact and the paper-shader
+    method on different problems, two threads each, all at once, give the sequential masks."""
+    p1, p2 = _two_problems()
+    jobs = [(p, m) for p in (p1, p2) for m in ("exact", "paper-shader")]
+
+    def run(p, m):
+        r = factorize(p.views, p.eyes, p.display, rank=p.rank, beta=0.3, iterations=3, seed=5, method=m)
+        return r.masks.front, r.masks.rear
+
+    seq = [run(p, m) for p, m in jobs]
+    FROZEN_STEPS.clear()
+    got = _in_threads(*[lambda p=p, m=m: run(p, m) for p, m in jobs])
+    for (f, g), (sf, sg) in zip(got, seq):
+        np.testing.assert_array_equal(f, sf)
+        np.testing.assert_array_equal(g, sg)

@@ -14,7 +14,7 @@ __all__ = ["compare_methods"]
 
 
 def compare_methods(views, eyes, display, *, rank: int, beta, iterations: int, methods=("exact", "paper-shader"),
-                    seed: int = 0, init=None, backend: str | None = None) -> dict:
+                    seed: int = 0, init=None, backend: str | None = None, options=None) -> dict:
     """Run several methods on one problem and report their quality, speed and differences.
 
     Parameters
@@ -23,8 +23,9 @@ def compare_methods(views, eyes, display, *, rank: int, beta, iterations: int, m
         Target views.
     eyes : (N, 3) float, metres
     display : Display
-    rank, beta, iterations, seed, init, backend
-        As for :func:`lfsim.factorize`; every method gets the same initial masks.
+    rank, beta, iterations, seed, init, backend, options
+        As for :func:`lfsim.factorize` (``options``: :class:`lfsim.factorization.CoreOptions`,
+        also used by the reconstructions); every method gets the same initial masks.
     methods : sequence of str
         Keys of :data:`lfsim.factorization.METHODS`; the first is the baseline of the differences.
 
@@ -51,8 +52,8 @@ def compare_methods(views, eyes, display, *, rank: int, beta, iterations: int, m
     out, results = {}, {}
     for m in methods:
         res = factorize(views, eyes, display, rank=rank, beta=beta, iterations=iterations, method=m, seed=seed,
-                        init=init, backend=backend)
-        R = reconstruct(res.masks, eyes, display)
+                        init=init, backend=backend, options=options)
+        R = reconstruct(res.masks, eyes, display, options=options)
         sec = [h["seconds"] for h in res.history]
         results[m] = res
         out[m] = {
