@@ -577,6 +577,18 @@ def test_option_defaults_are_the_documented_ones():
     assert DEFAULT_OPTIONS.reconstruct_rays == 2 ** 23
     with pytest.raises(Exception):
         DEFAULT_OPTIONS.freeze = False                     # frozen: nobody changes the defaults
+    # the docs' options table lists every option with this default
+    import dataclasses
+    import pathlib
+    import re
+
+    doc = (pathlib.Path(__file__).parents[1] / "docs" / "factorization.md").read_text()
+    rows = dict(re.findall(r"^\| `(\w+)` \| `([^`]+)` \|", doc, flags=re.M))
+    for f in dataclasses.fields(CoreOptions):
+        v = getattr(DEFAULT_OPTIONS, f.name)
+        want = f'"{v}"' if isinstance(v, str) else "2²³" if v is not True and v == 2 ** 23 else str(v)
+        assert rows.get(f.name) == want, (f.name, rows.get(f.name), want)
+    assert len(rows) == len(dataclasses.fields(CoreOptions))
 
 
 @pytest.mark.parametrize("kw, words", [
