@@ -168,11 +168,16 @@ def test_new_eyes_with_other_tap_counts_re_record_and_match_reference():
                              rear0=prob.rear0, history=hist, front=front, rear=rear, initial_energy=e0)
 
 
-def test_history_seconds_sum_to_the_wall_time():
+def test_history_seconds_sum_to_the_wall_time(monkeypatch):
     """Each iteration's ``seconds`` is the time of the step that computed it: the entries add up
     to the wall time of the call (an earlier version shifted them by one step, so the first
-    entry held two iterations and the last only the final energy pass)."""
-    import time
+    entry held two iterations and the last only the final energy pass).
+
+    A simulated clock (independent of the machine's speed and load) advances only inside the
+    work: 2 s for the initial sample pass, 10 s per frozen step, 3 s for the final energy pass."""
+    import types
+
+    import lfsim.factorization.exact as ex
 
     d = lfsim.Display.prototype().crop(64, 48)
     eyes = lfsim.eyes_from_head([0.0, 0.0, 0.75])
@@ -180,12 +185,21 @@ def test_history_seconds_sum_to_the_wall_time():
     core = ExactCore(prob)
     core.upload_layers(prob.front0, prob.rear0)
     core.iterate(2)                                            # record first
-    t = time.perf_counter()
+    clock = [0.0]
+
+    def costs(f, seconds):
+        def wrapped(*args, **kwargs):
+            clock[0] += seconds
+            return f(*args, **kwargs)
+        return wrapped
+
+    monkeypatch.setattr(ex, "time", types.SimpleNamespace(perf_counter=lambda: clock[0]))
+    monkeypatch.setattr(ex.FROZEN_STEPS, "call", costs(ex.FROZEN_STEPS.call, 10.0))
+    core.sample_pass = costs(core.sample_pass, 2.0)
+    core.ray_pass = costs(core.ray_pass, 3.0)                  # only the final energy pass calls it
     _, hist = core.iterate(6)
-    wall = time.perf_counter() - t
-    s = np.array([h["seconds"] for h in hist])
-    assert np.all(s > 0)
-    assert 0.9 * wall <= s.sum() <= wall
+    assert [h["seconds"] for h in hist] == [12.0, 10.0, 10.0, 10.0, 10.0, 13.0]
+    assert sum(h["seconds"] for h in hist) == clock[0] == 2.0 + 6 * 10.0 + 3.0
 
 
 # --------------------------------------------------------------------------- live loop pattern
