@@ -20,8 +20,13 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_json", "cache_root", "STALE_TEMP_AGE_S",
-           "is_temp_name", "temp_files", "remove_stale_temps"]
+__all__ = ["atomic_path", "atomic_write_text", "atomic_write_json", "json_safe", "json_restore", "NONFINITE_JSON",
+           "cache_root", "STALE_TEMP_AGE_S", "is_temp_name", "temp_files", "remove_stale_temps"]
+
+#: The one JSON encoding of non-finite floats in every file lfsim writes (strict JSON has no
+#: NaN/Infinity): ``+inf`` → ``"inf"`` (e.g. the PSNR of a perfect reconstruction), ``-inf`` →
+#: ``"-inf"``, NaN → ``"nan"`` (e.g. the PSNR of a view without constrained rays).
+NONFINITE_JSON = {"inf": float("inf"), "-inf": float("-inf"), "nan": float("nan")}
 
 #: Age (seconds since last modification) after which an :func:`atomic_path` temporary file is
 #: a leftover of a killed writer: a live writer fills its temporary file within seconds.
@@ -63,8 +68,62 @@ def atomic_write_text(path, text: str) -> None:
         tmp.write_text(text, encoding="utf-8")
 
 
-def atomic_write_json(path, obj, *, indent: int = 2) -> None:
-    """Write ``obj`` as JSON to ``path`` atomically (NaN/Inf are refused)."""
+def json_safe(obj):
+    """A strict-JSON copy of ``obj``: numpy values become Python ones, ±inf/NaN become strings.
+
+    Dicts (keys made ``str``), lists and tuples are copied recursively; numpy arrays become
+    lists, numpy scalars Python scalars; a non-finite float becomes ``"inf"``, ``"-inf"`` or
+    ``"nan"`` (:data:`NONFINITE_JSON`; :func:`json_restore` reads them back). Everything else is
+    returned as is.
+    """
+    import math
+
+    if isinstance(obj, dict):
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if type(obj).__module__ == "numpy":
+        obj = obj.tolist() if hasattr(obj, "shape") and getattr(obj, "ndim", 0) else obj.item()
+        if isinstance(obj, list):
+            return json_safe(obj)
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return "nan" if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    return obj
+
+
+def json_restore(obj):
+    """Inverse of :func:`json_safe` for non-finite floats: ``"inf"``/``"-inf"``/``"nan"`` → float.
+
+    Any other value (strings included) is returned unchanged; dicts and lists are copied.
+    """
+    if isinstance(obj, dict):
+        return {k: json_restore(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [json_restore(v) for v in obj]
+    if isinstance(obj, str) and obj in NONFINITE_JSON:
+        return NONFINITE_JSON[obj]
+    return obj
+
+
+def atomic_write_json(path, obj, *, indent: int = 2, allow_nonfinite: bool = False) -> None:
+    """Write ``obj`` as strict JSON to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        Output file; replaced only once the new content is complete (:func:`atomic_path`).
+    obj : object
+        JSON-able data.
+    indent : int
+        Indentation of the file.
+    allow_nonfinite : bool
+        False (default): a NaN/±inf anywhere is refused (ValueError), for files whose readers
+        expect finite numbers. True: the data is passed through :func:`json_safe` first, so
+        numpy values are accepted and ±inf/NaN are written as ``"inf"``/``"-inf"``/``"nan"``
+        (the encoding of every metrics file, ``docs/formats.md``).
+    """
+    if allow_nonfinite:
+        obj = json_safe(obj)
     atomic_write_text(path, json.dumps(obj, indent=indent, allow_nan=False, sort_keys=False) + "\n")
 
 

@@ -9,16 +9,45 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
-__all__ = ["main", "COMMANDS"]
+__all__ = ["main", "COMMANDS", "plain_text"]
 
 #: Subcommands in the order ``lfsim --help`` lists them.
 COMMANDS = ["render", "factorize", "evaluate", "simulate", "panel", "drive", "figures", "demo", "cache"]
 
 
+#: reST markup of the docstrings the subcommands reuse as their ``--help`` text.
+_REST = [
+    (re.compile(r":[a-z]+:`~?([^`<]*?)(?:\s*<[^>]*>)?`"), r"\1"),   # :func:`x`, :class:`~a.B`, :doc:`t <p>`
+    (re.compile(r"``([^`]+)``"), r"\1"),                           # ``literal``
+    (re.compile(r"\*\*([^*]+)\*\*"), r"\1"),                       # **strong**
+    (re.compile(r"(?<![\w`])`([^`]+)`(?![\w`])"), r"\1"),           # `default role`
+    (re.compile(r"(\S)::$", re.M), r"\1:"),                        # "Examples::" (literal block)
+]
+
+
+def plain_text(text: str) -> str:
+    """``text`` with the reST markup of docstrings removed (what ``--help`` prints).
+
+    ``:func:`lfsim.x``` → ``lfsim.x``, double-backquoted literals, ``**strong**`` and single
+    backquotes lose their markup; a paragraph ending in ``::`` ends in ``:``.
+    """
+    for pattern, repl in _REST:
+        text = pattern.sub(repl, text)
+    return text
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with lfsim's one-line errors: ``lfsim render: error: ... (lfsim render --help)``."""
+    """argparse with lfsim's one-line errors (``lfsim render: error: ... (see lfsim render --help)``)
+    and plain-text help: the docstrings reused as descriptions are shown without reST markup."""
+
+    def format_help(self):
+        return plain_text(super().format_help())
+
+    def format_usage(self):
+        return plain_text(super().format_usage())
 
     def error(self, message):
         print(f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)", file=sys.stderr)

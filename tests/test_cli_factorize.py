@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import lfsim
+from lfsim._files import json_restore
 from lfsim.cli import main
 from lfsim.factorization import factorize
 from lfsim.factorization.reference import reconstruct_reference
@@ -33,7 +34,7 @@ def setup(tmp_path_factory):
     views = planes_views(eyes, display, seed=1)
     vpath = lfsim.save_views(tmp / "views.exr", views, eyes, display, meta={"scene": "planes", "seed": 1})
     out, met = tmp / "masks.exr", tmp / "metrics.json"
-    rc = main(["factorize", str(vpath), "--rank", str(T), "--beta", "0.4", "--paper-beta",
+    rc = main(["factorize", str(vpath), "--rank", str(T), "--beta-paper", "0.4",
                "--iterations", str(K), "--seed", "7", "--out", str(out), "--metrics", str(met)])
     assert rc == 0
     return {"tmp": tmp, "display": display, "eyes": eyes, "views": views, "vpath": vpath,
@@ -43,7 +44,7 @@ def setup(tmp_path_factory):
 def test_factorize_writes_masks_with_metadata(setup):
     m = lfsim.load_masks(setup["out"])
     assert m.rank == T and m.front.shape == (T, H, W, 3) and m.iterations == K
-    assert m.beta == pytest.approx(0.4 / T, rel=1e-12)                  # --paper-beta: β = B / T
+    assert m.beta == pytest.approx(0.4 / T, rel=1e-12)                  # --beta-paper: β = B / T
     assert m.method == "exact" and m.display == setup["display"]
     assert np.array_equal(m.eyes, setup["eyes"])
     assert m.extra["seed"] == 7 and m.extra["paper_beta"] is True and m.extra["beta_argument"] == 0.4
@@ -142,7 +143,8 @@ def test_evaluate_at_other_eyes(setup, tmp_path):
 
 
 def test_evaluate_perfect_masks_gives_infinite_psnr(tmp_path, capsys):
-    """Targets made from the masks themselves (β = 0.5, exact in float): PSNR = ∞ → JSON null."""
+    """Targets made from the masks themselves (β = 0.5, exact in float): PSNR = ∞ → JSON "inf",
+    the one encoding of non-finite numbers in every metrics file (docs/formats.md)."""
     d = lfsim.Display.prototype().crop(16, 12)
     eyes = lfsim.eyes_from_head([0.0, 0.0, 0.6])
     rng = np.random.default_rng(0)
@@ -152,7 +154,8 @@ def test_evaluate_perfect_masks_gives_infinite_psnr(tmp_path, capsys):
     vp = lfsim.save_views(tmp_path / "v.exr", views, eyes, d)
     assert main(["evaluate", str(mp), str(vp), "--json", str(tmp_path / "e.json")]) == 0
     ev = json.loads((tmp_path / "e.json").read_text())
-    assert ev["psnr_db"] is None and ev["psnr_per_view_db"] == [None, None]
+    assert ev["psnr_db"] == "inf" and ev["psnr_per_view_db"] == ["inf", "inf"]
+    assert json_restore(ev)["psnr_db"] == float("inf")
     assert "inf" in capsys.readouterr().out
 
 
@@ -229,4 +232,4 @@ def test_python_m_lfsim_help():
     assert "factorize" in r.stdout and "evaluate" in r.stdout
     r = subprocess.run([sys.executable, "-m", "lfsim", "factorize", "--help"], capture_output=True, text=True,
                        timeout=60)
-    assert r.returncode == 0 and "--paper-beta" in r.stdout and "--init" in r.stdout
+    assert r.returncode == 0 and "--beta-paper" in r.stdout and "--init" in r.stdout

@@ -75,7 +75,7 @@ def _overwrite_cases(f):
          ["--out", "--target"]),
         ("simulate", ["simulate", str(m), "--model", "ideal", "--target", str(v), "--out", str(m), "-q"], m,
          ["--out", "MASKS"]),
-        ("evaluate", ["evaluate", str(m), str(v), "--json", str(v)], v, ["--json", "VIEWS"]),
+        ("evaluate", ["evaluate", str(m), str(v), "--json", str(v)], v, ["--metrics", "VIEWS"]),
     ]
 
 
@@ -113,8 +113,10 @@ def test_bad_metrics_path_fails_before_anything_is_written(files, capsys, bad):
     assert main(["simulate", str(files["mpath"]), "--model", "ideal", "--target", str(files["vpath"]),
                  "--out", str(out), "--metrics", str(metrics), "-q"]) == 2
     assert f"--metrics {metrics}" in _err(capsys) and not out.exists()
-    assert main(["evaluate", str(files["mpath"]), str(files["vpath"]), "--json", str(metrics)]) == 2
-    assert f"--json {metrics}" in _err(capsys)
+    assert main(["evaluate", str(files["mpath"]), str(files["vpath"]), "--metrics", str(metrics)]) == 2
+    assert f"--metrics {metrics}" in _err(capsys)
+    assert main(["evaluate", str(files["mpath"]), str(files["vpath"]), "--json", str(metrics)]) == 2   # old spelling
+    assert f"--metrics {metrics}" in _err(capsys)
 
 
 def test_out_that_is_a_folder_is_refused(files, capsys):
@@ -182,7 +184,7 @@ def _rgb_views(display, eyes):
     return v
 
 
-@pytest.mark.parametrize("beta_args", [["--beta", "2"], ["--beta", "4", "--paper-beta"]])
+@pytest.mark.parametrize("beta_args", [["--beta", "2"], ["--beta-paper", "4"]])
 def test_beta_that_clips_warns_with_the_fraction(files, capsys, beta_args):
     vp = lfsim.save_views(files["tmp"] / "rgb.exr", _rgb_views(files["display"], files["eyes"]),
                           files["eyes"], files["display"])
@@ -303,16 +305,23 @@ def test_demo_bad_viewer_is_one_line_even_with_python_O(tmp_path):
     r = subprocess.run([sys.executable, "-O", "-m", "lfsim", "demo", "--out", str(out), "--viewer", "1,2,3,4"],
                        capture_output=True, text=True, timeout=120, env=env)
     assert r.returncode == 2
-    assert r.stderr.strip() == "lfsim demo: error: --viewer must be x,y,z in cm (e.g. 0,0,75), got '1,2,3,4'"
+    assert r.stderr.strip() == ("lfsim demo: error: argument --viewer-cm/--viewer: expected X,Y,Z in centimetres "
+                                "(three finite numbers, e.g. 0,0,75), got '1,2,3,4' (see lfsim demo --help)")
     assert not out.exists()                                                     # nothing made
 
 
 @pytest.mark.parametrize("argv, message", [
     (["--rank", "0"], "--rank must be >= 1, got 0"),
-    (["--iterations", "0"], "--iterations must be >= 1, got 0"),
-    (["--beta-paper", "nan"], "--beta-paper must be a positive finite number, got nan"),
+    (["--iterations", "0"], "iterations must be an integer >= 1, got 0"),
+    (["--beta-paper", "nan"], "--beta-paper must be a positive number (finite, > 0), got nan"),
+    (["--beta", "0"], "--beta must be a positive number (finite, > 0), got 0.0"),
     (["--ipd-cm", "-1"], "--ipd-cm must be a positive finite distance in cm, got -1.0"),
-    (["--crop", "1x1"], "--crop must be at least 2x2 pixels, got '1x1'"),
+    (["--crop", "1x1"], "crop must be at least 2x2 pixels, got 1x1"),
+    (["--crop", "32,24,1900,0"], "lies outside the 1920x1080 display"),
+    (["--spp", "0"], "spp must be an integer >= 1, got 0"),
+    (["--method", "magic"], "unknown factorization method 'magic'"),
+    (["--model", "nope"], "unknown stack model rung 'nope'"),
+    (["-D", "nope=1"], "unknown scene parameter"),
     (["--viewer", "0,0,1"], "from the front layer; eyes need z >="),
 ])
 def test_demo_bad_numbers_fail_before_anything_is_made(tmp_path, capsys, argv, message):

@@ -1,4 +1,22 @@
-"""Checks shared by the subcommands that read and write files, run before any work is done.
+"""The one parser of each concept the subcommands share, and checks run before any work is done.
+
+One spelling, one parse function, one error message per concept, for every subcommand:
+
+* display window: ``--crop W,H[,COL,ROW]`` (pixels; ``WxH[+COL+ROW]`` accepted too),
+  :func:`parse_crop`, :func:`display_from_crop`;
+* positions: ``--viewer-cm X,Y,Z`` / ``--eye-cm X,Y,Z`` (centimetres, display frame),
+  :func:`parse_point_cm`;
+* brightness: ``--beta B`` (lfsim's perceived brightness, ``(1/T) Σ_t F_t G_t ≈ β·L``) or
+  ``--beta-paper B`` (the paper's convention, ``Σ_t F_t G_t ≈ β_paper·L``, β = B / T),
+  :func:`add_beta_flags`, :func:`beta_from_args`;
+* metrics: ``--metrics JSON``, :func:`add_metrics_flag`, :func:`write_metrics` (±inf/NaN as
+  ``"inf"``/``"-inf"``/``"nan"``, :func:`lfsim._files.json_safe`);
+* scene parameters: ``-D NAME=VALUE`` (as Mitsuba's ``mitsuba -D``; ``--set`` is the same
+  option), :func:`parse_param`.
+
+A parse error is an :class:`ArgError`: argparse prints its message in one line when the
+function is an argument ``type``, and :func:`lfsim.cli.main` does too when it is raised later
+(it is a ValueError).
 
 :func:`check_outputs` refuses an output that would overwrite one of the command's inputs
 (the same file after resolving symlinks and hard links), two outputs that are the same file,
@@ -8,10 +26,170 @@ a command fails in one line *before* it renders, factorizes or writes anything.
 
 from __future__ import annotations
 
+import argparse
+import math
 import os
 from pathlib import Path
 
-__all__ = ["check_outputs", "same_file"]
+__all__ = ["check_outputs", "same_file", "ArgError", "parse_crop", "display_from_crop", "parse_point_cm",
+           "add_beta_flags", "beta_from_args", "add_metrics_flag", "write_metrics", "parse_param",
+           "add_param_flag"]
+
+
+class ArgError(argparse.ArgumentTypeError, ValueError):
+    """A bad command-line value: one line naming the option, the value and what is valid."""
+
+
+def parse_crop(text: str, *, option: str | None = None) -> list[int]:
+    """``"W,H[,COL,ROW]"`` (or ``"WxH[+COL+ROW]"``) → ``[W, H]`` or ``[W, H, COL, ROW]`` pixels.
+
+    Parameters
+    ----------
+    text : str
+        Window size W×H in pixels of the prototype panel at native pitch, optionally its
+        top-left pixel COL,ROW (default: centred).
+    option : str, optional
+        Flag named in the error (as an argparse ``type`` leave it out: argparse names the flag).
+
+    Raises
+    ------
+    ArgError
+        Not 2 or 4 integers, or W, H < 1, or COL, ROW < 0.
+    """
+    head = f"{option} " if option else ""
+    t = str(text).strip().lower()
+    if "x" in t:                                   # WxH[+COL+ROW]
+        size, _, rest = t.partition("+")
+        t = ",".join(size.split("x") + (rest.split("+") if rest else []))
+    try:
+        vals = [float(v) for v in t.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) not in (2, 4) or not all(math.isfinite(v) and v == int(v) for v in vals):
+        raise ArgError(f"{head}expected W,H[,COL,ROW] (or WxH[+COL+ROW]) integer pixels, got {text!r}")
+    vals = [int(v) for v in vals]
+    if vals[0] < 1 or vals[1] < 1 or any(v < 0 for v in vals[2:]):
+        raise ArgError(f"{head}{text!r}: the size W,H must be >= 1 pixel and COL,ROW >= 0")
+    return vals
+
+
+def display_from_crop(crop, *, option: str = "--crop", display=None):
+    """The prototype panel (or ``display``) cropped at native pitch to ``crop`` (:func:`parse_crop`).
+
+    ``crop`` may be None (the whole display), a parsed list or the text. A window that does not
+    fit is a ValueError naming ``option``, the value and the panel size.
+    """
+    from ..geometry import Display
+
+    d = Display.prototype() if display is None else display
+    if crop is None:
+        return d
+    vals = parse_crop(crop, option=option) if isinstance(crop, str) else list(crop)
+    off = tuple(vals[2:4]) if len(vals) == 4 else None
+    try:
+        return d.crop(vals[0], vals[1], off)
+    except ValueError as exc:
+        raise ValueError(f"{option} {','.join(map(str, vals))}: {exc}") from None
+
+
+def parse_point_cm(text: str, *, option: str | None = None) -> list[float]:
+    """``"X,Y,Z"`` in centimetres (display frame) → ``[x, y, z]`` in **metres**.
+
+    ``option`` is the flag named in the error (as an argparse ``type`` leave it out: argparse
+    names the flag).
+
+    Raises
+    ------
+    ArgError
+        Not three finite numbers; the message names ``option`` and the value.
+    """
+    try:
+        vals = [float(v) for v in str(text).split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+        raise ArgError(f"{option + ': ' if option else ''}expected X,Y,Z in centimetres (three finite numbers, e.g. 0,0,75), got {text!r}")
+    return [v / 100.0 for v in vals]
+
+
+def add_beta_flags(parser, *, required: bool = False, default_help: str = "") -> None:
+    """Add the brightness pair ``--beta B`` | ``--beta-paper B`` (mutually exclusive).
+
+    ``--beta``: lfsim's perceived brightness, ``(1/T) Σ_t F_t G_t ≈ β·L``; ``--beta-paper``:
+    the paper's convention, ``Σ_t F_t G_t ≈ β_paper·L``, so β = β_paper / T. Read them back with
+    :func:`beta_from_args`.
+    """
+    g = parser.add_mutually_exclusive_group(required=required)
+    g.add_argument("--beta", "-b", type=float, default=None, metavar="B",
+                   help="perceived brightness β: perceived = β·target, (1/T) Σ_t F_t G_t ≈ β·L" + default_help)
+    g.add_argument("--beta-paper", type=float, default=None, metavar="B",
+                   help="β in the paper's convention, Σ_t F_t G_t ≈ β_paper·L: β = β_paper / T")
+
+
+def beta_from_args(args, rank: int, *, default_paper: float | None = None) -> tuple[float | None, float | None]:
+    """``(beta, beta_paper)`` from ``--beta`` / ``--beta-paper``, checked; None, None if neither.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        With ``beta`` and ``beta_paper`` (:func:`add_beta_flags`).
+    rank : int
+        T, the number of sub-frames (β = β_paper / T).
+    default_paper : float, optional
+        β_paper used when neither flag is given.
+
+    Raises
+    ------
+    ValueError
+        A value that is not a positive finite number (naming the flag).
+    """
+    beta, paper = getattr(args, "beta", None), getattr(args, "beta_paper", None)
+    for flag, v in (("--beta", beta), ("--beta-paper", paper)):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{flag} must be a positive number (finite, > 0), got {v}")
+    if beta is None and paper is None:
+        paper = default_paper
+    from ..masks import beta_from_paper, beta_to_paper
+
+    if paper is not None and beta is None:
+        beta = beta_from_paper(paper, rank)
+    elif beta is not None:
+        paper = beta_to_paper(beta, rank)
+    return beta, paper
+
+
+def add_metrics_flag(parser, what: str, *aliases: str, default_help: str = "") -> None:
+    """Add ``--metrics JSON`` (dest ``metrics``; ``aliases`` are older spellings)."""
+    parser.add_argument("--metrics", *aliases, dest="metrics", metavar="JSON",
+                        help=f"write {what} as JSON (±inf/NaN as \"inf\"/\"-inf\"/\"nan\"){default_help}")
+
+
+def write_metrics(path, record: dict) -> None:
+    """Write a metrics record atomically: numpy values as Python, ±inf/NaN as strings.
+
+    The one encoding of every metrics file (``docs/formats.md``):
+    :func:`lfsim._files.atomic_write_json` with ``allow_nonfinite=True``.
+    """
+    from .._files import atomic_write_json
+
+    atomic_write_json(path, record, allow_nonfinite=True)
+
+
+def parse_param(text: str) -> tuple[str, str]:
+    """``"NAME=VALUE"`` → ``(NAME, VALUE)``, a scene ``<default>`` parameter (``-D`` / ``--set``)."""
+    if "=" not in text:
+        raise ArgError(f"expected NAME=VALUE (a scene <default> parameter), got {text!r}")
+    k, v = text.split("=", 1)
+    if not k.strip():
+        raise ArgError(f"empty parameter name in {text!r}")
+    return k.strip(), v.strip()
+
+
+def add_param_flag(parser) -> None:
+    """Add ``-D NAME=VALUE`` (= ``--set``), repeatable, dest ``params`` (a list of pairs)."""
+    parser.add_argument("-D", "--set", dest="params", type=parse_param, action="append", default=[],
+                        metavar="NAME=VALUE",
+                        help="set a scene <default> parameter, as mitsuba -D (repeatable), e.g. -D depth_offset_m=-0.3")
 
 
 def same_file(a, b) -> bool:

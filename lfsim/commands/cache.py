@@ -7,12 +7,14 @@ removes entries and temporary files.
 
 from __future__ import annotations
 
+import argparse
+
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers):
     p = subparsers.add_parser("cache", help="show or clear the render cache",
-                              description=__doc__)
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     g = p.add_mutually_exclusive_group()
     g.add_argument("--info", action="store_true", help="print location, entries and size (default)")
     g.add_argument("--clear", action="store_true", help="delete every cached render (and temporary files)")

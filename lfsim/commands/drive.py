@@ -31,6 +31,8 @@ from __future__ import annotations
 import sys
 import time
 
+from ._args import add_beta_flags, add_metrics_flag, beta_from_args, display_from_crop, parse_crop, write_metrics
+
 __all__ = ["add_parser", "run"]
 
 
@@ -68,7 +70,7 @@ def add_parser(subparsers):
                    help="show a test pattern instead of masks: cross, grid[:N], checker[:N], solid:L, ramp, "
                         "corners; suffix @front, @rear or @flip")
     p.add_argument("--bits", type=int, default=None, help="panel bit depth for test patterns (default 8)")
-    p.add_argument("--stats", metavar="JSON", help="write frame statistics (and live latency) as JSON")
+    add_metrics_flag(p, "frame statistics (and live latency)", "--stats", default_help="; --stats is the same option")
     lv = p.add_argument_group("live loop")
     lv.add_argument("--live", metavar="SCENE_OR_VIEWS",
                     help="run the tracked loop: 'planes' (analytic), a views file (.exr) or a scene name/XML")
@@ -80,9 +82,10 @@ def add_parser(subparsers):
     lv.add_argument("--tracker-calibration", metavar="JSON",
                     help='tracker pose in the display frame: {"translation_m": [..], "ypr_deg": [..]}')
     lv.add_argument("--ipd-cm", type=float, default=6.5, help="interpupillary distance (default 6.5 cm)")
-    lv.add_argument("--crop", metavar="WxH", help="live: factorize a centred native-pitch window of the prototype")
+    lv.add_argument("--crop", type=parse_crop, metavar="W,H[,COL,ROW]",
+                    help="live: factorize a native-pitch window of the prototype (default centred; WxH accepted)")
     lv.add_argument("--rank", "-T", type=int, default=4, help="sub-frames T (default 4)")
-    lv.add_argument("--beta", type=float, default=None, help="perceived brightness β (default: paper 0.5 / T)")
+    add_beta_flags(lv, default_help=" (default: --beta-paper 0.5, i.e. β = 0.5 / T)")
     lv.add_argument("--iterations", "-k", type=int, default=5, help="warm-started iterations per update (default 5)")
     lv.add_argument("--method", default="exact", help="factorization method (default exact)")
     lv.add_argument("--backend", choices=("llvm", "cuda"), default="llvm", help="Dr.Jit backend")
@@ -196,7 +199,6 @@ def run(args) -> int:
     import json
     import warnings
 
-    from .._files import atomic_write_json
     from ..calibration import DriveCalibration
     from ..driver import DriverWarning, Player, test_pattern
 
@@ -291,8 +293,8 @@ def run(args) -> int:
         be.close()
     if stats:
         _print_stats(stats)
-        if args.stats:
-            atomic_write_json(args.stats, stats)
+        if args.metrics:
+            write_metrics(args.metrics, stats)
     return 0 if stats and stats["frames"]["presented"] > 0 else 1
 
 
@@ -313,7 +315,6 @@ def _check_path_eyes(tracker, display, source: str) -> None:
 def _run_live(args, calibration) -> int:
     import warnings
 
-    from .._files import atomic_write_json
     from ..driver import Player
     from ..driver.live import LiveLoop, ViewsLookup, target_source
     from ..driver.recording import Recorder
@@ -322,13 +323,14 @@ def _run_live(args, calibration) -> int:
 
     if args.rank < 1 or args.iterations < 1:
         raise ValueError("--rank and --iterations must be >= 1")
+    beta = beta_from_args(args, args.rank)[0]              # None: the loop's default, paper 0.5
     if args.live.lower().endswith(".exr"):
         source = ViewsLookup.load(args.live)
         display = source.display
     else:
         display = Display.prototype()
         if args.crop:
-            display = display.crop(*_size(args.crop, "--crop"))
+            display = display_from_crop(args.crop, display=display)
         kw = {"spp": args.spp} if args.live != "planes" else {}
         source = target_source(args.live, display, **kw)
     tcal = TrackerCalibration.load(args.tracker_calibration) if args.tracker_calibration else None
@@ -357,7 +359,7 @@ def _run_live(args, calibration) -> int:
                                          "iterations": args.iterations, "method": args.method, "fps": fps,
                                          "cone": {"enabled": cone.enabled, "k_sigma": cone.k_sigma}},
                            masks_every=args.record_masks_every)
-        loop = LiveLoop(tracker, source, display, player, rank=args.rank, beta=args.beta, iterations=args.iterations,
+        loop = LiveLoop(tracker, source, display, player, rank=args.rank, beta=beta, iterations=args.iterations,
                         method=args.method, cone=cone, recorder=rec, fk={"backend": args.backend})
         print(f"lfsim drive: live on {display.width}x{display.height} ({source.describe()['kind']} targets), "
               f"tracker {tracker.describe()['kind']}"
@@ -375,6 +377,6 @@ def _run_live(args, calibration) -> int:
             done = {"end_s": time.perf_counter(), **(stats if "stats" in locals() else {})}
             rec.close(done, loop.updates if "loop" in locals() else ())
     _print_stats(stats)
-    if args.stats:
-        atomic_write_json(args.stats, stats)
+    if args.metrics:
+        write_metrics(args.metrics, stats)
     return 0

@@ -1,4 +1,4 @@
-"""``lfsim evaluate MASKS VIEWS [--json OUT]``: PSNR of a mask file against target views.
+"""``lfsim evaluate MASKS VIEWS [--metrics JSON]``: PSNR of a mask file against target views.
 
 The masks are reconstructed with the ideal multiplicative stack (time average of the T
 sub-frames, :func:`lfsim.reconstruct`) at the eye points of the views file, and compared with
@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 import sys
+
+from ._args import add_metrics_flag, write_metrics
 
 __all__ = ["add_parser", "run", "evaluate_masks", "check_same_geometry", "METRICS_FORMAT"]
 
@@ -28,7 +30,7 @@ def add_parser(subparsers):
                     "print the PSNR per view and overall against β·target over the constrained rays.")
     p.add_argument("masks", metavar="MASKS", help="mask file (lfsim-masks EXR)")
     p.add_argument("views", metavar="VIEWS", help="views file (lfsim-views EXR)")
-    p.add_argument("--json", metavar="OUT", dest="json_out", help="also write the results as JSON")
+    add_metrics_flag(p, "the results (--json is the same option)", "--json")
     return p
 
 
@@ -113,9 +115,8 @@ def format_report(result: dict, *, eyes) -> str:
 def run(args) -> int:
     from ._args import check_outputs
 
-    check_outputs({"MASKS": args.masks, "VIEWS": args.views}, {"--json": args.json_out})
+    check_outputs({"MASKS": args.masks, "VIEWS": args.views}, {"--metrics": args.metrics})
     from .. import __version__
-    from .._files import atomic_write_json
     from ..io import load_masks, load_views
 
     masks = load_masks(args.masks)
@@ -126,32 +127,16 @@ def run(args) -> int:
         raise ValueError(f"{exc} (the masks were not made for these views' display window)") from None
     result = evaluate_masks(masks, views, eyes, display, source=f"views {args.views}")
     print(format_report(result, eyes=eyes))
-    if args.json_out:
-        atomic_write_json(args.json_out, {
+    if args.metrics:
+        write_metrics(args.metrics, {
             "format": METRICS_FORMAT, "version": METRICS_VERSION, "command": "evaluate",
             "software_version": __version__,
             "masks_file": str(args.masks), "views_file": str(args.views),
             "method": masks.method, "rank": masks.rank, "iterations": masks.iterations,
-            **_finite(result),
+            **result,
             "display": display.to_dict(), "eyes_m": eyes.tolist(),
         })
-        print(f"wrote {args.json_out}", file=sys.stderr)
+        print(f"wrote {args.metrics}", file=sys.stderr)
     return 0
 
 
-def _finite(obj):
-    """A JSON-ready copy: numpy scalars/arrays become Python numbers/lists, inf/NaN become null
-    (JSON has neither; a perfect reconstruction has PSNR = inf)."""
-    import numpy as np
-
-    if isinstance(obj, dict):
-        return {str(k): _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _finite(obj.tolist())
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj

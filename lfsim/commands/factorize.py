@@ -5,13 +5,18 @@ writes the mask file (``docs/formats.md``) and optionally a metrics JSON: PSNR p
 overall, the perceived brightness β (lfsim's and the paper's convention), the energy/PSNR
 history, seconds per iteration, method and setup.
 
-β: lfsim's β is the perceived brightness, ``(1/T) Σ_t F_t G_t ≈ β·L``; ``--paper-beta`` reads
-B in the paper's convention (``Σ_t F_t G_t ≈ β_paper·L``, so β = B / T).
+β: ``--beta B`` is lfsim's perceived brightness, ``(1/T) Σ_t F_t G_t ≈ β·L``; ``--beta-paper B``
+is B in the paper's convention (``Σ_t F_t G_t ≈ β_paper·L``, so β = B / T). One of the two is
+required. ``--beta B --paper-beta`` (the old spelling of ``--beta-paper B``) still works, with a
+deprecation warning.
 """
 
 from __future__ import annotations
 
+import argparse
 import time
+
+from ._args import add_beta_flags, add_metrics_flag, beta_from_args, write_metrics
 
 __all__ = ["add_parser", "run"]
 
@@ -21,19 +26,17 @@ def add_parser(subparsers):
         "factorize", help="factorize a views file into T front/rear masks",
         description="Factorize the target views of VIEWS into T time-multiplexed front and rear "
                     "masks (weighted multiplicative updates) and write a mask file.")
-    p.add_argument("views", metavar="VIEWS", help="views file (lfsim-views EXR, e.g. from `lfsim render`)")
+    p.add_argument("views", metavar="VIEWS", help="views file (lfsim-views EXR, e.g. from lfsim render)")
     p.add_argument("--rank", "-T", type=int, required=True, metavar="T", help="number of sub-frames T (>= 1)")
-    p.add_argument("--beta", "-b", type=float, required=True, metavar="B",
-                   help="brightness β: perceived = β·target (lfsim convention; see --paper-beta)")
-    p.add_argument("--paper-beta", action="store_true",
-                   help="B is the paper's β (Σ_t F_t G_t ≈ β·L): lfsim's β = B / T")
+    add_beta_flags(p, required=True)
+    p.add_argument("--paper-beta", action="store_true", help=argparse.SUPPRESS)   # deprecated: --beta-paper B
     p.add_argument("--iterations", "-k", type=int, required=True, metavar="K", help="iterations (>= 1)")
     p.add_argument("--method", "-m", default="exact", metavar="M",
-                   help="factorization method (default: exact; see `lfsim.METHODS`)")
+                   help="factorization method (default: exact; the registry lfsim.METHODS)")
     p.add_argument("--init", metavar="MASKS", help="warm start from this mask file (same display and rank)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random initial masks (default 0)")
     p.add_argument("--out", "-o", required=True, metavar="MASKS", help="output mask file (.exr)")
-    p.add_argument("--metrics", metavar="JSON", help="write PSNR per view, history and timings as JSON")
+    add_metrics_flag(p, "PSNR per view, history and timings")
     p.add_argument("--backend", choices=("llvm", "cuda"), default="llvm",
                    help="Dr.Jit backend (default llvm: CPU)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
@@ -47,8 +50,14 @@ def _check_args(args) -> None:
         raise ValueError(f"--rank must be >= 1, got {args.rank}")
     if args.iterations < 1:
         raise ValueError(f"--iterations must be >= 1, got {args.iterations}")
-    if not (args.beta > 0 and args.beta < float("inf")):
-        raise ValueError(f"--beta must be a positive number (finite, > 0), got {args.beta}")
+    if args.paper_beta:
+        if args.beta is None:
+            raise ValueError("--paper-beta (deprecated) qualifies --beta B; write --beta-paper B instead")
+        from .._console import warn
+
+        warn("--beta B --paper-beta is deprecated; write --beta-paper B")
+        args.beta, args.beta_paper, args.paper_beta = None, args.beta, False
+    beta_from_args(args, args.rank)          # a bad β: one line, before any work
     # before any work: an output must not replace an input, and every output must be writable
     check_outputs({"VIEWS": args.views, "--init": args.init}, {"--out": args.out, "--metrics": args.metrics})
 
@@ -60,13 +69,12 @@ def run(args) -> int:
     import numpy as np
 
     from .. import __version__
-    from .._files import atomic_write_json
     from .._console import LfsimWarning, progress as progress_bar, warn
     from ..factorization import METHODS, check_size, factorize, target_warnings
     from ..io import load_masks, load_views, read_views_meta, save_masks
-    from ..masks import beta_from_paper, beta_to_paper
+    from ..masks import beta_to_paper
     from ..weights import tracked_weights
-    from .evaluate import METRICS_FORMAT, METRICS_VERSION, _finite, check_same_geometry, evaluate_masks
+    from .evaluate import METRICS_FORMAT, METRICS_VERSION, check_same_geometry, evaluate_masks
 
     if args.method not in METHODS:
         raise ValueError(f"unknown factorization method {args.method!r}; valid methods: {', '.join(sorted(METHODS))}")
@@ -77,7 +85,9 @@ def run(args) -> int:
         except RuntimeError as exc:
             raise ValueError(f"--backend {args.backend}: {exc}") from None
     T, K = args.rank, args.iterations
-    beta = beta_from_paper(args.beta, T) if args.paper_beta else float(args.beta)
+    beta, _ = beta_from_args(args, T)
+    paper_given = args.beta_paper is not None
+    beta_argument = float(args.beta_paper if paper_given else args.beta)
     views, eyes, display = load_views(args.views)
     views_meta = read_views_meta(args.views)
     try:
@@ -126,7 +136,7 @@ def run(args) -> int:
     masks = result.masks
     masks.extra = {**masks.extra, "views_file": str(args.views), "seed": args.seed,
                    "init": None if init is None else str(args.init),
-                   "beta_argument": float(args.beta), "paper_beta": bool(args.paper_beta)}
+                   "beta_argument": beta_argument, "paper_beta": paper_given}
     save_masks(args.out, masks)
 
     history = [dict(r) for r in result.history]
@@ -137,18 +147,18 @@ def run(args) -> int:
           f"{(np.median(seconds) if seconds else wall / K) * 1e3:.1f} ms/iteration (median; total {wall:.1f} s)")
 
     if args.metrics:
-        atomic_write_json(args.metrics, {
+        write_metrics(args.metrics, {
             "format": METRICS_FORMAT, "version": METRICS_VERSION, "command": "factorize",
             "software_version": __version__,
             "views_file": str(args.views), "masks_file": str(args.out),
             "method": args.method, "backend": getattr(result, "backend", args.backend),
             "rank": T, "iterations": K, "seed": args.seed,
             "init": None if init is None else str(args.init),
-            "beta_argument": float(args.beta), "paper_beta": bool(args.paper_beta),
-            **_finite(ev),
-            "initial_energy": _finite(getattr(result, "initial_energy", None)),
-            "energy": _finite([r.get("energy") for r in history]),
-            "history": [_finite(r) for r in history],
+            "beta_argument": beta_argument, "paper_beta": paper_given,
+            **ev,
+            "initial_energy": getattr(result, "initial_energy", None),
+            "energy": [r.get("energy") for r in history],
+            "history": history,
             # median: robust to the first iteration, which includes Dr.Jit's kernel compilation
             "seconds_per_iteration": float(np.median(seconds)) if seconds else wall / K,
             "seconds_per_iteration_mean": float(np.mean(seconds)) if seconds else wall / K,

@@ -7,6 +7,8 @@ results are kept under ``<out>/cases/`` so an interrupted run resumes.
 
 from __future__ import annotations
 
+import argparse
+
 import sys
 
 __all__ = ["add_parser", "run"]
@@ -14,7 +16,7 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(subparsers):
     p = subparsers.add_parser("figures", help="run the experiments shipped with lfsim and write the paper-style figures",
-                              description=__doc__)
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("names", nargs="*", metavar="NAME", help="experiment names (fig6a; see --list) or TOML paths; default: all")
     p.add_argument("--quick", action="store_true", help="apply each experiment's [quick] overrides (minutes on 2 cores)")
     p.add_argument("--out", default="results", help="output folder (default: results)")

@@ -8,6 +8,8 @@ an on-axis drive calibration leaves wrong off-axis.
 
 from __future__ import annotations
 
+from ._args import parse_point_cm
+
 __all__ = ["add_parser", "run"]
 
 
@@ -18,7 +20,10 @@ def add_parser(subparsers):
     p.add_argument("--efficiency", type=float, default=None, metavar="P",
                    help="polarization efficiency of all three polarizers (default: the model's 0.9995)")
     p.add_argument("--channel", choices=("R", "G", "B"), default="G", help="colour channel (default G)")
-    p.add_argument("--eye-cm", default="35,15,60", metavar="X,Y,Z", help="off-axis camera for Fig. 5, cm")
+    p.add_argument("--eye-cm", type=parse_point_cm, default="35,15,60", metavar="X,Y,Z",
+                   help="off-axis camera for Fig. 5, cm (default 35,15,60)")
+    p.add_argument("--metrics", metavar="JSON", default=None,
+                   help="where to write the numbers as JSON (default: DIR/panel.json; ±inf/NaN as \"inf\"/\"-inf\"/\"nan\")")
     p.add_argument("--quick", action="store_true", help="coarse grids (for tests)")
     return p
 
@@ -29,7 +34,7 @@ def run(args) -> int:
 
     import numpy as np
 
-    from .._files import atomic_write_json
+    from ._args import check_outputs, write_metrics
     from ..geometry import Display
     from ..plotting.panel import plot_conoscope, plot_effective_gamma, plot_fig5, plot_grey_levels
     from ..plotting.style import save_figure
@@ -37,9 +42,12 @@ def run(args) -> int:
     from ..stack.panel import stack_tables
     from ..stack.characterize import (conoscope, effective_gamma, fit_panel_falloff, grey_levels_vs_angle,
                                       panel_view, test_card)
-    from .simulate import parse_point_cm
 
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: is a file; panel writes a folder of figures")
+    metrics = Path(args.metrics) if args.metrics else out / "panel.json"
+    check_outputs({}, {"--metrics": metrics})
     ch = "RGB".index(args.channel)
     stack = LCDStack(levels=24, grid=21) if args.quick else LCDStack()
     if args.efficiency is not None:
@@ -48,7 +56,7 @@ def run(args) -> int:
         stack = replace(stack, rear_polarizer=replace(stack.rear_polarizer, efficiency=args.efficiency),
                         middle_polarizer=replace(stack.middle_polarizer, efficiency=args.efficiency),
                         front_polarizer=replace(stack.front_polarizer, efficiency=args.efficiency))
-    eye = np.asarray(parse_point_cm(args.eye_cm, option="--eye-cm"))
+    eye = np.asarray(args.eye_cm)
     stack_tables(stack, progress=True)            # the TN response tables: a bar on the first run, then cached
     n_t, n_a = (9, 25) if args.quick else (33, 73)
     cono = conoscope(stack, n_theta=n_t, n_azimuth=n_a, channel=ch)
@@ -99,7 +107,7 @@ def run(args) -> int:
                               "down": float(np.interp(270, cono["azimuth_deg"], np.array([np.interp(30, cono["theta_deg"], r) for r in cono["contrast"]]))),
                               "right": float(np.interp(30, cono["theta_deg"], cono["contrast"][0]))},
     }
-    atomic_write_json(out / "panel.json", record)
-    for f in files + [out / "panel.json"]:
+    write_metrics(metrics, record)
+    for f in files + [metrics]:
         print(f)
     return 0

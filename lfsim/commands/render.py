@@ -3,7 +3,7 @@
 Examples::
 
     lfsim render glasses --viewer-cm 0,0,75 --crop 960,540 --out glasses.exr
-    lfsim render forest --eye-cm -3.25,0,75 --eye-cm 3.25,0,75 --set depth_offset_m=-0.3 --out f.exr
+    lfsim render forest --eye-cm -3.25,0,75 --eye-cm 3.25,0,75 -D depth_offset_m=-0.3 --out f.exr
     lfsim render glasses --viewer-cm 0,0,75 --cone-radius-cm 0.5 --cone-points 5 --crop 480,270 --out g.exr
     lfsim render fairy --conventional --fov-deg 10 --views 8 --distance-cm 75 --crop 480,270 --out c.exr
 
@@ -11,46 +11,29 @@ Eye positions are in centimetres (display frame: x right, y up, z toward the vie
 the panel centre); ``--eye``, ``--viewer`` and ``--ipd`` are accepted as the same options as
 ``--eye-cm``, ``--viewer-cm`` and ``--ipd-cm`` (still centimetres). The display is the paper's
 prototype panel, optionally cropped at native pitch (``--crop W,H[,COL,ROW]`` in pixels, COL/ROW
-the window's top-left pixel; default centred). Render settings and the achieved noise go into
-the views file's meta.
+the window's top-left pixel; default centred). Scene ``<default>`` parameters are set with
+``-D NAME=VALUE`` (as ``mitsuba -D``; ``--set`` is the same option). Render settings and the
+achieved noise go into the views file's meta.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 
-__all__ = ["add_parser", "run", "parse_triple", "parse_crop", "parse_views", "parse_fov"]
+from ._args import ArgError, add_param_flag, display_from_crop, parse_crop, parse_point_cm
+
+__all__ = ["add_parser", "run", "parse_views", "parse_fov"]
 
 
 def _floats(text: str, n_allowed, what: str) -> list[float]:
     try:
         vals = [float(t) for t in text.split(",")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{what}: expected comma-separated numbers, got {text!r}") from None
-    if len(vals) not in n_allowed:
-        raise argparse.ArgumentTypeError(f"{what}: expected {' or '.join(map(str, n_allowed))} numbers, got {text!r}")
+        raise ArgError(f"{what}: expected comma-separated numbers, got {text!r}") from None
+    if len(vals) not in n_allowed or not all(math.isfinite(v) for v in vals):
+        raise ArgError(f"{what}: expected {' or '.join(map(str, n_allowed))} finite numbers, got {text!r}")
     return vals
-
-
-def parse_triple(text: str) -> list[float]:
-    """``"X,Y,Z"`` (cm) → three floats."""
-    return _floats(text, (3,), "position")
-
-
-def parse_crop(text: str) -> list[int]:
-    """``"W,H[,COL,ROW]"`` (or ``"WxH[+COL+ROW]"``, as ``lfsim drive --crop``) → ints, pixels."""
-    t = text.strip()
-    if "x" in t.lower():                       # WxH[+COL+ROW]
-        size, _, rest = t.lower().partition("+")
-        t = ",".join(size.split("x") + ([*rest.split("+")] if rest else []))
-    try:
-        vals = _floats(t, (2, 4), "--crop W,H[,COL,ROW]")
-    except argparse.ArgumentTypeError:
-        raise argparse.ArgumentTypeError(f"--crop: expected W,H[,COL,ROW] or WxH[+COL+ROW] pixels, "
-                                         f"got {text!r}") from None
-    if any(v != int(v) for v in vals):
-        raise argparse.ArgumentTypeError(f"--crop: pixel counts must be integers, got {text!r}")
-    return [int(v) for v in vals]
 
 
 def parse_views(text: str) -> tuple[int, int]:
@@ -59,9 +42,9 @@ def parse_views(text: str) -> tuple[int, int]:
     try:
         nums = [int(p) for p in parts]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--views: expected NH or NHxNV, got {text!r}") from None
+        raise ArgError(f"--views: expected NH or NHxNV, got {text!r}") from None
     if len(nums) not in (1, 2) or min(nums) < 1:
-        raise argparse.ArgumentTypeError(f"--views: expected NH or NHxNV (positive), got {text!r}")
+        raise ArgError(f"--views: expected NH or NHxNV (positive), got {text!r}")
     return (nums[0], nums[1] if len(nums) == 2 else 1)
 
 
@@ -71,24 +54,15 @@ def parse_fov(text: str) -> tuple[float, float]:
     return (vals[0], vals[1] if len(vals) == 2 else 0.0)
 
 
-def parse_set(text: str) -> tuple[str, str]:
-    if "=" not in text:
-        raise argparse.ArgumentTypeError(f"--set: expected name=value, got {text!r}")
-    k, v = text.split("=", 1)
-    if not k.strip():
-        raise argparse.ArgumentTypeError(f"--set: empty parameter name in {text!r}")
-    return k.strip(), v.strip()
-
-
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "render", help="render target views of a scene (Mitsuba 3)",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scene", help="scene name (glasses, fairy, forest, plane) or XML path")
     eyes = p.add_mutually_exclusive_group(required=True)
-    eyes.add_argument("--eye-cm", "--eye", dest="eye_cm", type=parse_triple, action="append", metavar="X,Y,Z",
+    eyes.add_argument("--eye-cm", "--eye", dest="eye_cm", type=parse_point_cm, action="append", metavar="X,Y,Z",
                       help="an eye point in cm (repeat for several views); --eye is the same option")
-    eyes.add_argument("--viewer-cm", "--viewer", dest="viewer_cm", type=parse_triple, metavar="X,Y,Z",
+    eyes.add_argument("--viewer-cm", "--viewer", dest="viewer_cm", type=parse_point_cm, metavar="X,Y,Z",
                       help="head centre in cm: renders the two eyes (--ipd-cm apart); --viewer is the same option")
     eyes.add_argument("--conventional", action="store_true",
                       help="render the view grid of a conventional display (--fov-deg, --views, --distance-cm)")
@@ -108,13 +82,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--max-spp", type=int, help="adaptive sampling: most samples per pixel (default 1024)")
     p.add_argument("--integrator", choices=("direct", "path"), help="force the integrator (default: from the scene)")
     p.add_argument("--max-depth", type=int, help="force the path tracer's max_depth")
-    p.add_argument("--set", type=parse_set, action="append", default=[], metavar="NAME=VALUE",
-                   help="set a scene <default> parameter (repeatable), e.g. depth_offset_m=-0.3")
+    add_param_flag(p)
     p.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     p.add_argument("--variant", default="llvm_ad_rgb", help="Mitsuba variant (default llvm_ad_rgb)")
     p.add_argument("--no-cache", action="store_true", help="do not read or write the render cache")
-    p.add_argument("--out", required=True, help="output views file (.exr)")
-    p.add_argument("--quiet", action="store_true",
+    p.add_argument("--out", "-o", required=True, metavar="VIEWS", help="output views file (.exr)")
+    p.add_argument("--quiet", "-q", action="store_true",
                    help="no progress bar (the bar follows each view's render passes: spp, passes, noise)")
     return p
 
@@ -146,9 +119,9 @@ def eyes_from_args(args, display=None):
             check_size(args, args.views[0] * args.views[1], display)
         return conventional_eyes(args.fov_deg, args.views, args.distance_cm / 100.0)
     if args.viewer_cm is not None:
-        eyes = eyes_from_head(np.asarray(args.viewer_cm) / 100.0, args.ipd_cm / 100.0)
+        eyes = eyes_from_head(np.asarray(args.viewer_cm), args.ipd_cm / 100.0)
     else:
-        eyes = check_eyes(np.asarray(args.eye_cm, dtype=np.float64) / 100.0, name="--eye-cm")
+        eyes = check_eyes(np.asarray(args.eye_cm, dtype=np.float64), name="--eye-cm")
     if args.cone_radius_cm < 0:
         raise ValueError(f"--cone-radius-cm must be >= 0, got {args.cone_radius_cm}")
     if args.cone_radius_cm > 0:
@@ -176,17 +149,8 @@ def check_size(args, n_views: int, display) -> None:
 
 
 def display_from_args(args):
-    from ..geometry import Display
-
-    d = Display.prototype()
-    if args.crop:
-        w, h = args.crop[:2]
-        off = tuple(args.crop[2:4]) if len(args.crop) == 4 else None
-        try:
-            d = d.crop(w, h, off)
-        except ValueError as exc:
-            raise ValueError(f"--crop {','.join(map(str, args.crop))}: {exc}") from None
-    return d
+    """The prototype panel, cropped to ``--crop`` if given (:func:`lfsim.commands._args.display_from_crop`)."""
+    return display_from_crop(args.crop)
 
 
 def run(args) -> int:
@@ -205,7 +169,7 @@ def run(args) -> int:
     from ._args import check_outputs
 
     check_outputs({"SCENE": sf.path, **{f"asset {a.name}": a for a in sf.assets}}, {"--out": args.out})
-    params = dict(args.set)
+    params = dict(args.params)
     sf.check_params(params)                       # fail before any rendering
     select_variant(args.variant)
 

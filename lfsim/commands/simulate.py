@@ -18,19 +18,9 @@ from __future__ import annotations
 import sys
 import time
 
-__all__ = ["add_parser", "run", "parse_point_cm"]
+from ._args import add_metrics_flag, parse_point_cm, write_metrics
 
-
-def parse_point_cm(text: str, *, option: str):
-    """``"X,Y,Z"`` in centimetres → a (3,) list in metres, with a clear error."""
-    parts = text.split(",")
-    try:
-        vals = [float(p) for p in parts]
-    except ValueError:
-        vals = []
-    if len(vals) != 3:
-        raise ValueError(f"{option} expects X,Y,Z in centimetres (e.g. 0,0,75), got {text!r}")
-    return [v / 100.0 for v in vals]
+__all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers):
@@ -51,7 +41,7 @@ def add_parser(subparsers):
     where.add_argument("--viewer-cm", metavar="X,Y,Z", help="head centre, cm: two eyes --ipd-cm apart")
     where.add_argument("--camera-cm", metavar="X,Y,Z", help="a single camera point, cm")
     p.add_argument("--ipd-cm", type=float, default=6.5, help="interpupillary distance for --viewer-cm (default 6.5)")
-    p.add_argument("--model", "-m", choices=RUNGS, default=None,
+    p.add_argument("--model", choices=RUNGS, default=None,
                    help=f"stack model rung (default {DEFAULT_RUNG}, with --replay ideal; docs/physics.md)")
     p.add_argument("--backend", choices=("llvm", "cuda", "numpy"), default=None,
                    help="implementation of the polarized rungs: Dr.Jit CPU (llvm, default), GPU (cuda) "
@@ -59,7 +49,7 @@ def add_parser(subparsers):
     p.add_argument("--target", metavar="VIEWS", help="target views to score against (and their eyes)")
     p.add_argument("--out", "-o", metavar="PERCEIVED",
                    help="output views file (.exr) of the --model rung; required unless --replay or --compare")
-    p.add_argument("--metrics", metavar="JSON", help="write PSNR per view and settings as JSON")
+    add_metrics_flag(p, "PSNR per view and settings (with --replay: the per-frame report)")
     p.add_argument("--compare", action="store_true",
                    help="with --target: PSNR of every rung (rung report, printed and in --metrics); --out "
                         "then needs an explicit --model RUNG, the one rung whose views it holds")
@@ -111,7 +101,6 @@ def _replay(args) -> int:
 def run(args) -> int:
     import numpy as np
 
-    from .._files import atomic_write_json
     from ..io import load_masks, load_views, save_views
     from ..stack import rung_report, simulate
     from ..stack.ladder import DEFAULT_RUNG
@@ -183,19 +172,7 @@ def run(args) -> int:
             for name, r in rep["rungs"].items():
                 say(f"rung {name:9s}: {np.mean(r['psnr_target_db']):6.2f} dB, {r['seconds']:.2f} s")
     if args.metrics:
-        record = _finite(record)
-        atomic_write_json(args.metrics, record)
+        write_metrics(args.metrics, record)
     return 0
 
 
-def _finite(obj):
-    """Replace ±inf/NaN (perfect or empty PSNR) by strings so the JSON stays strict."""
-    import math
-
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return str(obj)
-    return obj

@@ -1,0 +1,256 @@
+"""The main job end to end as one library function: :func:`run_demo` (what ``lfsim demo`` runs).
+
+Renders the two tracked eyes' target views of a scene (Mitsuba) on a native-pitch crop of the
+prototype panel, factorizes them into T front/rear masks (Dr.Jit core), simulates what the eyes
+perceive through the dual-LCD stack (default model rung), and writes to a folder:
+
+* ``targets.exr`` (views file), ``masks.exr`` (mask file), ``perceived.exr`` (views file of the
+  perceived views through the stack, ÷β), plus sRGB PNGs of targets and perceived views;
+* ``psnr.json``: PSNR per eye (ideal stack and the chosen rung), β in both conventions, the
+  perceived brightness, timings of every stage and the exact setup (metrics JSON encoding,
+  ``docs/formats.md``: ±inf/NaN as ``"inf"``/``"-inf"``/``"nan"``);
+* ``summary.png``: a one-page summary figure.
+
+Every argument is checked (one-line ValueError naming it) before anything is rendered or
+written; every file is written to a temporary name and renamed, so a failure never leaves a
+half-written output. On 2 CPU cores the default setup takes a few minutes (first-time kernel
+compilation and the render included).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+__all__ = ["run_demo", "DEFAULT_SCENE", "DEFAULT_CROP", "DEFAULT_HEAD_M", "OUTPUT_FILES"]
+
+#: The demo's scene: fine detail near the display plane, the paper's Fig. 1 scene analogue.
+DEFAULT_SCENE = "fairy"
+#: The demo's native-pitch crop of the 1920×1080 prototype panel (columns, rows), centred.
+DEFAULT_CROP = (480, 270)
+#: The demo's head centre (display frame, metres): 75 cm in front of the panel centre.
+DEFAULT_HEAD_M = (0.0, 0.0, 0.75)
+#: The files :func:`run_demo` writes into its output folder.
+OUTPUT_FILES = ("targets.exr", "masks.exr", "perceived.exr", "psnr.json", "summary.png",
+                "target_left.png", "target_right.png", "perceived_left.png", "perceived_right.png")
+
+
+def _check(rank, iterations, beta, ipd_m, spp, crop, head_m) -> None:
+    """One-line ValueErrors for every bad number, before anything is rendered or written."""
+    if int(rank) != rank or rank < 1:
+        raise ValueError(f"rank must be an integer >= 1, got {rank}")
+    if int(iterations) != iterations or iterations < 1:
+        raise ValueError(f"iterations must be an integer >= 1, got {iterations}")
+    if not (math.isfinite(beta) and beta > 0):
+        raise ValueError(f"beta must be a positive finite number, got {beta}")
+    if not (math.isfinite(ipd_m) and ipd_m > 0):
+        raise ValueError(f"ipd_m must be a positive finite distance in metres, got {ipd_m}")
+    if spp is not None and (int(spp) != spp or spp < 1):
+        raise ValueError(f"spp must be an integer >= 1, got {spp}")
+    if len(crop) not in (2, 4) or any(int(v) != v for v in crop):
+        raise ValueError(f"crop must be (width, height) or (width, height, col, row) pixels, got {tuple(crop)}")
+    if crop[0] < 2 or crop[1] < 2:
+        raise ValueError(f"crop must be at least 2x2 pixels, got {crop[0]}x{crop[1]}")
+    if len(head_m) != 3 or not all(math.isfinite(float(v)) for v in head_m):
+        raise ValueError(f"head_m must be three finite numbers x, y, z in metres, got {tuple(head_m)}")
+
+
+def run_demo(out="results/demo", *, scene: str = DEFAULT_SCENE, crop=DEFAULT_CROP, head_m=DEFAULT_HEAD_M,
+             ipd_m: float = 0.065, rank: int = 4, beta: float | None = None, beta_paper: float = 0.5,
+             iterations: int = 100, method: str = "exact", model: str | None = None, spp: int | None = None,
+             params: dict | None = None, log=None) -> dict:
+    """Render → factorize → simulate → PSNR + summary figure, written into the folder ``out``.
+
+    Parameters
+    ----------
+    out : path-like
+        Output folder (created; the files of :data:`OUTPUT_FILES` in it are replaced).
+    scene : str
+        Scene name (``lfsim/scenes``) or XML file.
+    crop : (int, int) or (int, int, int, int)
+        Native-pitch window of the prototype panel, pixels: width, height and optionally the
+        top-left pixel col, row (default: centred). At least 2×2.
+    head_m : (3,) float
+        Head centre in the display frame, metres (x right, y up, z toward the viewer); the two
+        eyes are ``ipd_m`` apart, the head turned to face the panel centre.
+    ipd_m : float
+        Interpupillary distance, metres (> 0).
+    rank : int
+        Time-multiplexed sub-frames T (>= 1).
+    beta : float, optional
+        Perceived brightness in lfsim's convention, ``(1/T) Σ_t F_t G_t ≈ β·L``; overrides
+        ``beta_paper``.
+    beta_paper : float
+        β in the paper's convention, ``Σ_t F_t G_t ≈ β_paper·L`` (β = β_paper / T); default 0.5.
+    iterations : int
+        Factorization iterations (>= 1).
+    method : str
+        Factorization method (:data:`lfsim.METHODS`).
+    model : str, optional
+        Stack model rung simulated (default :data:`lfsim.stack.DEFAULT_RUNG`).
+    spp : int, optional
+        Fixed samples per pixel of the render (default: noise-targeted).
+    params : dict, optional
+        Scene ``<default>`` parameters (``{"depth_offset_m": "-0.3"}``), checked before rendering.
+    log : callable, optional
+        ``log(message: str)`` receives one line per stage (default: silent).
+
+    Returns
+    -------
+    dict
+        The record written to ``psnr.json`` (before its non-finite floats are encoded):
+        ``psnr_db`` per rung ``{"left", "right", "mean"}`` in dB, ``beta``, ``beta_paper``,
+        ``seconds`` per stage, ``stages``, ``history``, the setup; plus ``files``, the paths
+        written.
+
+    Raises
+    ------
+    ValueError
+        A bad argument (naming it and the valid range), a crop that does not fit the panel, a
+        rank too large for memory, an output that would overwrite the scene file or cannot be
+        written; all before anything is rendered or written.
+    """
+    import numpy as np
+
+    from . import Display, eyes_from_head, factorize, reconstruct, save_masks, save_views
+    from ._console import progress as progress_bar
+    from ._files import atomic_path, atomic_write_json
+    from .commands._args import check_outputs
+    from .evaluation.cases import score
+    from .factorization import METHODS, check_size
+    from .geometry import check_eyes, perceived_fov_deg
+    from .masks import beta_from_paper, beta_to_paper
+
+    say = log or (lambda msg: None)
+    crop = tuple(crop)
+    if beta is None:
+        if not (math.isfinite(beta_paper) and beta_paper > 0):
+            raise ValueError(f"beta_paper must be a positive finite number, got {beta_paper}")
+        _check(rank, iterations, 1.0, ipd_m, spp, crop, head_m)
+        beta = beta_from_paper(beta_paper, rank)
+    else:
+        _check(rank, iterations, beta, ipd_m, spp, crop, head_m)
+        beta_paper = beta_to_paper(beta, rank)
+    if method not in METHODS:
+        raise ValueError(f"unknown factorization method {method!r}; valid methods: {', '.join(sorted(METHODS))}")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"output folder {out}: is a file; the demo writes a folder of outputs")
+    w, h = int(crop[0]), int(crop[1])
+    try:
+        display = Display.prototype().crop(w, h, tuple(int(v) for v in crop[2:4]) if len(crop) == 4 else None)
+    except ValueError as exc:
+        raise ValueError(f"crop {','.join(map(str, crop))}: {exc}") from None
+    head = np.asarray(head_m, dtype=np.float64)
+    yaw = -float(np.degrees(np.arctan2(head[0], head[2])))
+    eyes = check_eyes(eyes_from_head(head, ipd_m, yaw_deg=yaw), name="eyes of the head", display=display)
+    check_size(len(eyes), h, w, rank)             # rank / crop too big: fail before rendering
+    from .stack import DEFAULT_RUNG, RUNGS
+
+    model = model or DEFAULT_RUNG
+    if model not in RUNGS:
+        raise ValueError(f"unknown stack model rung {model!r}; valid rungs: {', '.join(RUNGS)}")
+    from .render import load_scene_file, render_views, select_variant
+
+    sf = load_scene_file(scene)
+    params = {str(k): str(v) for k, v in (params or {}).items()}
+    sf.check_params(params)                       # unknown or bad scene parameters: before rendering
+    # every file the demo writes: none may be the scene file or its assets, each must be writable
+    check_outputs({"scene": sf.path, **{f"asset {a.name}": a for a in sf.assets}},
+                  {f"output ({name})": out / name for name in OUTPUT_FILES})
+    out.mkdir(parents=True, exist_ok=True)
+    stages, seconds = [], {}
+
+    # 1. targets -------------------------------------------------------------------------------
+    t0 = time.perf_counter()
+    variant = select_variant()
+    say(f"rendering {len(eyes)} views of '{scene}' at {w}x{h} (Mitsuba {variant}) ...")
+    kw = {"spp": spp} if spp else {}
+
+    def progress(done, total, rec=None):
+        say(f"  view {done}/{total} rendered")
+
+    targets, render_info = render_views(sf, eyes, display, params=params, progress=progress, return_info=True, **kw)
+    targets = np.asarray(targets, np.float32)
+    stages.append("render")
+    scene_desc = f"scene '{scene}'"
+    seconds["targets"] = time.perf_counter() - t0
+    save_views(out / "targets.exr", targets, eyes, display, meta=render_info.to_meta())
+
+    # 2. factorize -----------------------------------------------------------------------------
+    say(f"factorizing: T = {rank}, β_paper = {beta_paper:g} (lfsim β = {beta:g}), "
+        f"{iterations} iterations, method '{method}' ...")
+    t0 = time.perf_counter()
+    with progress_bar(iterations, desc="factorize", unit="it") as bar:
+        res = factorize(targets, eyes, display, rank=rank, beta=beta, iterations=iterations,
+                        method=method, seed=0, callback=lambda entry: bar.update(1))
+    seconds["factorize"] = time.perf_counter() - t0
+    stages.append("factorize")
+    masks = res.masks
+    masks.extra.update({"scene": scene, "beta_paper": beta_paper})
+    save_masks(out / "masks.exr", masks)
+
+    # 3. simulate through the stack --------------------------------------------------------------
+    ideal = np.asarray(reconstruct(masks, eyes, display), np.float32)
+    perceived = {"ideal stack": ideal / beta}
+    psnr = {"ideal": score(ideal, targets, eyes, display, beta)}
+    t0 = time.perf_counter()
+    from .stack import simulate
+
+    say(f"simulating the perceived views through the '{model}' stack rung ...")
+    sim = np.asarray(simulate(masks, eyes, display, model=model), np.float32)
+    stages.append("simulate")
+    if model != "ideal":
+        perceived[f"{model} stack"] = sim / beta
+        psnr[model] = score(sim, targets, eyes, display, beta)
+    seconds["simulate"] = time.perf_counter() - t0
+    save_views(out / "perceived.exr", np.clip(sim / beta, 0, None), eyes, display,
+               meta={"what": f"perceived views through the '{model}' stack rung, divided by beta", "beta": beta})
+    from .plotting.style import save_figure, to_srgb
+    from .plotting.summary import plot_demo_summary
+
+    for i, name in enumerate(("left", "right")):
+        for label, imgs in (("target", targets), ("perceived", sim / beta)):
+            import OpenImageIO as oiio
+
+            img = (to_srgb(imgs[i]) * 255 + 0.5).astype(np.uint8)
+            with atomic_path(out / f"{label}_{name}.png") as tmp:
+                o = oiio.ImageOutput.create(str(tmp))
+                o.open(str(tmp), oiio.ImageSpec(img.shape[1], img.shape[0], 3, "uint8"))
+                o.write_image(img)
+                o.close()
+
+    # 4. numbers + summary -------------------------------------------------------------------------
+    hist = {"iteration": [e["iteration"] for e in res.history],
+            "psnr_db": [e["psnr_db"] for e in res.history], "energy": [e["energy"] for e in res.history],
+            "seconds": [e["seconds"] for e in res.history]}
+    record = {
+        "scene": scene, "scene_desc": scene_desc, "params": params,
+        "display": display.to_dict(), "crop": [w, h], "native_pitch": True,
+        "eyes_m": eyes.tolist(), "perceived_fov_deg": list(perceived_fov_deg(eyes, display)),
+        "rank": rank, "beta": beta, "beta_paper": beta_paper, "iterations": iterations,
+        "method": method, "model": model,
+        "psnr_db": {k: {"left": v[0], "right": v[1], "mean": float(np.mean(v))} for k, v in psnr.items()},
+        "perceived_mean": float(np.mean(sim)), "target_mean": float(np.mean(targets)),
+        "seconds": seconds, "seconds_per_iteration": float(np.median(hist["seconds"])) if hist["seconds"] else None,
+        "stages": stages, "history": hist,
+        "render": render_info.to_meta(),
+    }
+    atomic_write_json(out / "psnr.json", record, allow_nonfinite=True)
+    head_cm = [round(100 * float(v), 6) for v in head]
+    text = "\n".join([
+        f"scene: {scene_desc}; display: {w}×{h} native-pitch crop of the prototype",
+        f"  (pp 0.311 mm, d 3.3 cm); eyes at head {head_cm} cm, IPD {100 * ipd_m:g} cm",
+        f"T = {rank}, β_paper = {beta_paper:g} → lfsim β = {beta:g} (perceived brightness)",
+        f"method {method}, {iterations} iterations; stack rung '{model}'",
+        *[f"PSNR {k:>9s}: left {v[0]:.2f} dB, right {v[1]:.2f} dB" for k, v in psnr.items()],
+        f"time: targets {seconds['targets']:.1f} s, factorize {seconds['factorize']:.1f} s, "
+        f"simulate {seconds['simulate']:.1f} s",
+    ])
+    fig, _ = plot_demo_summary(targets, masks.front, masks.rear, perceived, history=hist,
+                               psnr_rows=[(f"{k} stack" if k != "ideal" else "ideal stack", v) for k, v in psnr.items()],
+                               text=text, title="lfsim demo: head-tracked dual-layer light field display")
+    save_figure(fig, out / "summary", formats=("png",), dpi=110)   # PNG only (an SVG of the images is ~4 MB)
+    record["files"] = [str(out / name) for name in OUTPUT_FILES]
+    return record
