@@ -63,6 +63,10 @@ _API = {
     "simulate": "stack",
     "rung_report": "stack",
     "drive_calibration": "stack",
+    # drive calibration of a panel: transmittance <-> drive level
+    "DriveCalibration": "drive_levels",
+    # the main job end to end (lfsim demo)
+    "run_demo": "pipeline",
     # rendering
     "render_views": "render",
     # hardware driver and tracking

@@ -314,7 +314,7 @@ def export_masks_png(masks: Masks, folder, *, bits: int = 8, calibration=None) -
         ``t = 0 .. T-1`` and ``manifest.json`` (written last).
     bits : {8, 16}
         Bits per channel of the PNG container.
-    calibration : lfsim.calibration.DriveCalibration, optional
+    calibration : lfsim.drive_levels.DriveCalibration, optional
         With a calibration the PNGs hold the panel drive levels whose response is nearest to
         each transmittance (its ``bit_depth`` must be <= ``bits``; the levels are stored
         unscaled, ``manifest["max_level"]`` is the calibration's top level). Without one they

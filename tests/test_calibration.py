@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from lfsim.calibration import DriveCalibration
+from lfsim.drive_levels import DriveCalibration
 
 
 @pytest.mark.parametrize("bits", [6, 8, 10])

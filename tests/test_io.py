@@ -12,7 +12,7 @@ from hypothesis.extra.numpy import arrays
 
 import lfsim
 from lfsim import io
-from lfsim.calibration import DriveCalibration
+from lfsim.drive_levels import DriveCalibration
 from lfsim.masks import Masks
 
 

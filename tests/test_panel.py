@@ -9,7 +9,7 @@ import pytest
 from lfsim.stack import LCDStack
 from lfsim.stack.characterize import (conoscope, effective_gamma, fit_panel_falloff, gamma_drive_codes,
                                       grey_levels_vs_angle, panel_view)
-from lfsim.stack.characterize import test_card as make_card
+from lfsim.stack.characterize import make_test_card as make_card
 
 
 pytestmark = pytest.mark.usefixtures("stack_table_cache")

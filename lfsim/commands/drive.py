@@ -199,8 +199,8 @@ def run(args) -> int:
     import json
     import warnings
 
-    from ..calibration import DriveCalibration
-    from ..driver import DriverWarning, Player, test_pattern
+    from ..drive_levels import DriveCalibration
+    from ..driver import DriverWarning, Player, make_test_pattern
 
     _check_positive(args, ("--fps", "--duration", "--hold", "--tracker-timeout"))
     if args.record_masks_every < 0:
@@ -253,7 +253,7 @@ def run(args) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DriverWarning)     # reported below, once each
             if args.test_pattern:
-                player.submit(test_pattern(args.test_pattern, panel, bits))
+                player.submit(make_test_pattern(args.test_pattern, panel, bits))
                 playlist = []
             else:
                 playlist = list(args.masks)

@@ -41,7 +41,7 @@ def run(args) -> int:
     from ..stack import LCDStack, calibration_residual
     from ..stack.panel import stack_tables
     from ..stack.characterize import (conoscope, effective_gamma, fit_panel_falloff, grey_levels_vs_angle,
-                                      panel_view, test_card)
+                                      panel_view, make_test_card)
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -74,7 +74,7 @@ def run(args) -> int:
     # Fig. 5: the whole panel at a tenth of its resolution (one panel: no parallax to preserve)
     disp = Display(width=96 if args.quick else 192, height=54 if args.quick else 108,
                    pitch_m=0.0311e-2 * (20 if args.quick else 10), spacing_m=3.3e-2, name="prototype/10")
-    img = test_card(*disp.shape)
+    img = make_test_card(*disp.shape)
     on = panel_view(img, disp, [[0.0, 0.0, 0.75]], stack)
     off = panel_view(img, disp, eye[None], stack)
     cor = panel_view(img, disp, eye[None], stack, correction=(a, b))

@@ -2,7 +2,7 @@
 
 A :class:`DriveSet` holds, for each of the T sub-frames, the integer drive levels of the front
 and the rear panel, obtained from the masks' transmittances through each panel's
-:class:`~lfsim.calibration.DriveCalibration` at the display's bit depth. Converting the levels
+:class:`~lfsim.drive_levels.DriveCalibration` at the display's bit depth. Converting the levels
 back through the same calibration gives the transmittances the panels actually show
 (:func:`drive_to_masks`), which the simulator can evaluate.
 """
@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..calibration import DriveCalibration
+from ..drive_levels import DriveCalibration
 from ..masks import Masks
 
 __all__ = ["DriveSet", "drive_set", "drive_levels", "drive_to_masks", "resolve_calibrations", "DEFAULT_GAMMA"]

@@ -26,7 +26,7 @@ import numpy as np
 
 from .drive import DriveSet
 
-__all__ = ["test_pattern", "PATTERNS", "MODES"]
+__all__ = ["make_test_pattern", "PATTERNS", "MODES"]
 
 PATTERNS = ("cross", "grid", "checker", "solid", "ramp", "corners")
 MODES = ("both", "front", "rear", "flip")
@@ -67,7 +67,7 @@ def _image(kind: str, param: int | None, W: int, H: int, top: int) -> np.ndarray
     return np.repeat(np.where(on, top, 0)[..., None], 3, axis=-1)
 
 
-def test_pattern(name: str, panel_size: tuple[int, int], bit_depth: int = 8) -> DriveSet:
+def make_test_pattern(name: str, panel_size: tuple[int, int], bit_depth: int = 8) -> DriveSet:
     """The :class:`DriveSet` of a test pattern for panels of ``panel_size`` (W, H).
 
     See the module docstring for the names. Raises ValueError for unknown names or parameters.
@@ -98,4 +98,3 @@ def test_pattern(name: str, panel_size: tuple[int, int], bit_depth: int = 8) -> 
     return DriveSet(front, rear, bit_depth, source=f"test pattern {name}", meta={"pattern": name})
 
 
-test_pattern.__test__ = False   # not a pytest test despite the name

@@ -526,7 +526,7 @@ def build_panel(exp: Experiment, ctx: RunContext) -> dict:
     from ..geometry import Display
     from ..plotting.panel import plot_fig5
     from ..stack import LCDStack
-    from ..stack.characterize import fit_panel_falloff, panel_view, test_card
+    from ..stack.characterize import fit_panel_falloff, panel_view, make_test_card
 
     sw = exp.section("sweep")
     w, h = sw.get("resolution", [192, 108])
@@ -537,7 +537,7 @@ def build_panel(exp: Experiment, ctx: RunContext) -> dict:
     # a single panel shows no parallax, so the whole 59.7 × 33.6 cm panel is sampled coarsely
     pitch = 0.0311e-2 * 1920 / int(w)
     disp = Display(width=int(w), height=int(h), pitch_m=pitch, spacing_m=3.3e-2, name=f"prototype/{1920 // int(w)}")
-    img = test_card(*disp.shape)
+    img = make_test_card(*disp.shape)
     a, b = fit_panel_falloff(stack)
     eye = np.asarray(eye_cm, float) / 100.0
     on = panel_view(img, disp, [[0.0, 0.0, 0.75]], stack)

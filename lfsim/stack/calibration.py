@@ -4,7 +4,7 @@ intended transmittance, and measure what remains wrong off-axis.
 A TN panel's response (transmittance vs drive code) depends on the viewing direction; a
 calibration can only be exact for one direction (or a compromise over several). On-axis it is
 monotone; off-axis vertically it inverts (grey-level inversion), which no per-panel look-up
-table can undo: :class:`lfsim.calibration.DriveCalibration` rejects non-monotone responses, so a
+table can undo: :class:`lfsim.drive_levels.DriveCalibration` rejects non-monotone responses, so a
 direction-averaged response is replaced by its monotone envelope (and named so).
 """
 
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..calibration import DriveCalibration
+from ..drive_levels import DriveCalibration
 from ..geometry import check_eyes
 from .panel import LCDStack, dot4, stack_tables
 

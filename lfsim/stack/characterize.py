@@ -23,7 +23,7 @@ from ..geometry import Display, check_eyes
 from .panel import LCDStack, stack_tables
 
 __all__ = ["conoscope", "grey_levels_vs_angle", "effective_gamma", "panel_view", "fit_panel_falloff",
-           "gamma_drive_codes", "test_card"]
+           "gamma_drive_codes", "make_test_card"]
 
 
 def _single(tab, codes, kx, ky, channel):
@@ -123,7 +123,7 @@ def fit_panel_falloff(stack: LCDStack | None = None, *, h_max_deg: float = 40.0,
     return tuple(math.sqrt(1.0 / max(float(c), 1e-12)) for c in coef)
 
 
-def test_card(height: int, width: int) -> np.ndarray:
+def make_test_card(height: int, width: int) -> np.ndarray:
     """A synthetic linear-RGB test card ``(H, W, 3)`` float32: colour field, grey ramp, discs."""
     y, x = np.mgrid[0:height, 0:width].astype(np.float64)
     u, v = x / max(width - 1, 1), y / max(height - 1, 1)

@@ -166,7 +166,7 @@ def drive_levels(masks, response) -> np.ndarray:
     """Integer drive levels (int64, same shape as ``masks`` (..., 3)) whose on-axis response is
     nearest to the mask transmittance, per channel (``response``: (3, K) monotone).
 
-    Uses :meth:`lfsim.calibration.DriveCalibration.drive_levels` through a 2^16-entry look-up
+    Uses :meth:`lfsim.drive_levels.DriveCalibration.drive_levels` through a 2^16-entry look-up
     table of the mask value (exact up to 1/65535 in transmittance).
     """
     lut = _level_luts(response)
@@ -179,7 +179,7 @@ def drive_levels(masks, response) -> np.ndarray:
 
 def _level_luts(response) -> np.ndarray:
     """``(3, 65536)`` int64: drive level for the mask value ``q / 65535`` per channel."""
-    from ..calibration import DriveCalibration
+    from ..drive_levels import DriveCalibration
 
     K = response.shape[1]
     bits = int(round(math.log2(K)))
