@@ -155,6 +155,7 @@ def test_evaluate_perfect_masks_gives_infinite_psnr(tmp_path, capsys):
     assert main(["evaluate", str(mp), str(vp), "--json", str(tmp_path / "e.json")]) == 0
     ev = json.loads((tmp_path / "e.json").read_text())
     assert ev["psnr_db"] == "inf" and ev["psnr_per_view_db"] == ["inf", "inf"]
+    assert ev["format"] == "lfsim-metrics" and ev["version"] == 2
     assert json_restore(ev)["psnr_db"] == float("inf")
     assert "inf" in capsys.readouterr().out
 

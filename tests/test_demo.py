@@ -30,3 +30,19 @@ def test_demo_tiny(tmp_path, capsys):
 
     masks = lfsim.load_masks(out / "masks.exr")
     assert masks.rank == 4 and masks.display.shape == (36, 64)
+
+
+def test_run_demo_library_call_writes_what_it_returns(tmp_path):
+    """The library function the CLI calls: its record is what psnr.json holds, β from either convention."""
+    from lfsim._files import json_safe
+    from lfsim.pipeline import OUTPUT_FILES, run_demo
+
+    out = tmp_path / "lib"
+    logged = []
+    rec = run_demo(out, crop=(32, 24), iterations=3, spp=2, rank=2, beta=0.2, log=logged.append)
+    assert rec["files"] == [str(out / n) for n in OUTPUT_FILES] and all((out / n).stat().st_size > 0 for n in OUTPUT_FILES)
+    on_disk = json.loads((out / "psnr.json").read_text())
+    assert on_disk == json_safe({k: v for k, v in rec.items() if k != "files"})
+    assert rec["beta"] == 0.2 and rec["beta_paper"] == pytest.approx(0.4) and rec["rank"] == 2
+    assert rec["crop"] == [32, 24] and len(rec["history"]["iteration"]) == 3
+    assert any("factorizing: T = 2" in m for m in logged)

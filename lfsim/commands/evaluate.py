@@ -17,7 +17,8 @@ __all__ = ["add_parser", "run", "evaluate_masks", "check_same_geometry", "METRIC
 
 #: ``format`` field of the JSON written by ``lfsim evaluate --json`` and ``lfsim factorize --metrics``.
 METRICS_FORMAT = "lfsim-metrics"
-METRICS_VERSION = 1
+#: 2: non-finite numbers are the strings "inf"/"-inf"/"nan" (version 1 wrote null), docs/formats.md.
+METRICS_VERSION = 2
 
 #: Display fields that must agree for masks to be shown on / evaluated against a views file.
 _GEOMETRY_FIELDS = ("width", "height", "pitch_m", "spacing_m", "center_m", "panel_size", "window_offset")
