@@ -1,7 +1,7 @@
 """Drive calibration of the simulated panel: invert the response so a mask value produces the
 intended transmittance, and measure what remains wrong off-axis.
 
-(The calibration of the *driver* is :mod:`lfsim.calibration`, that of the head tracker
+(The calibration of the *driver* is :mod:`lfsim.drive_levels`, that of the head tracker
 :mod:`lfsim.tracking.calibration`.) The model ladder's drive mapping lives here too, one copy
 for both stack backends: :func:`on_axis_responses`, :func:`drive_levels` and
 :func:`calibration_luts` (``"on-axis"`` calibration), :func:`tracked_levels` with
@@ -10,7 +10,7 @@ for both stack backends: :func:`on_axis_responses`, :func:`drive_levels` and
 A TN panel's response (transmittance vs drive code) depends on the viewing direction; a
 calibration can only be exact for one direction (or a compromise over several). On-axis it is
 monotone; off-axis vertically it inverts (grey-level inversion), which no per-panel look-up
-table can undo: :class:`lfsim.calibration.DriveCalibration` rejects non-monotone responses, so a
+table can undo: :class:`lfsim.drive_levels.DriveCalibration` rejects non-monotone responses, so a
 direction-averaged response is replaced by its monotone envelope (and named so).
 """
 
@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ..calibration import DriveCalibration
+from ..drive_levels import DriveCalibration
 from ..geometry import check_eyes
 from .panel import LCDStack, StackTables, dot4, stack_tables
 from .sampling import tile_directions
@@ -154,7 +154,7 @@ def drive_levels(masks, response) -> np.ndarray:
     """Integer drive levels (int64, same shape as ``masks`` (..., 3)) whose on-axis response is
     nearest to the mask transmittance, per channel (``response``: (3, K) monotone).
 
-    Uses :meth:`lfsim.calibration.DriveCalibration.drive_levels` through a 2^16-entry look-up
+    Uses :meth:`lfsim.drive_levels.DriveCalibration.drive_levels` through a 2^16-entry look-up
     table of the mask value (exact up to 1/65535 in transmittance; :func:`level_luts`).
     """
     lut = level_luts(response)
