@@ -67,7 +67,7 @@ _API = {
     "render_views": "render",
     # hardware driver and tracking
     "Player": "driver",
-    "replay": "driver",
+    "replay": "evaluation.replay",
     "OpentrackUDP": "tracking",
     "SimulatedTracker": "tracking",
     "HeadPath": "tracking",

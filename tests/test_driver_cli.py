@@ -79,7 +79,7 @@ def test_cli_live_sim_record_and_replay(tmp_path, capsys):
     first live mask set (however long the first update and its kernel compilation take), so
     at least one update is shown; the assertions are on counts and the simulated tracker's
     exact latency, not on rates."""
-    from lfsim.driver import replay
+    from lfsim.evaluation.replay import replay
     from lfsim.tracking import HeadPath
     HeadPath.sweep(0.01, 2.0, 4.0).save(tmp_path / "path.csv")
     rc = main(["drive", "--live", "planes", "--crop", "32x24", "--panel-size", "32x24", "--headless",

@@ -12,11 +12,13 @@ import numpy as np
 import pytest
 
 import lfsim
-from lfsim.driver import LiveLoop, Player, PlanesSource, Recorder, ViewsLookup, VirtualClock, replay
+from lfsim.driver import LiveLoop, Player, Recorder, VirtualClock
 from lfsim.driver.recording import load_recording
+from lfsim.evaluation.replay import replay
 from lfsim.factorization._common import random_init
 from lfsim.factorization.reference import reconstruct_reference, reference_factorize
 from lfsim.geometry import Display, eyes_from_head
+from lfsim.live_sources import PlanesSource, ViewsLookup
 from lfsim.masks import Masks
 from lfsim.tracking import (HeadPath, OpentrackUDP, SimulatedTracker, TrackerCalibration, TrackerWarning,
                             ViewConePolicy, encode_packet)
@@ -262,7 +264,7 @@ def test_threaded_live_loop_with_udp_tracker(disp):
 
 def test_render_source_is_a_low_spp_render_views(disp):
     pytest.importorskip("mitsuba")
-    from lfsim.driver.live import RenderSource, target_source
+    from lfsim.live_sources import RenderSource, target_source
     from lfsim.render import render_views
     small = disp.crop(16, 12)
     src = target_source("plane", small, spp=2)

@@ -22,10 +22,12 @@ import numpy as np
 import pytest
 
 from lfsim.cli import main
-from lfsim.driver import LiveLoop, Player, PlanesSource, Recorder, SwapEvent, VirtualClock, replay
+from lfsim.driver import LiveLoop, Player, Recorder, SwapEvent, VirtualClock
 from lfsim.driver.live import LiveUpdate
 from lfsim.driver.recording import load_recording
+from lfsim.evaluation.replay import replay
 from lfsim.geometry import Display, eyes_from_head
+from lfsim.live_sources import PlanesSource
 from lfsim.masks import Masks
 from lfsim.tracking import (HeadPath, OpentrackUDP, SimulatedTracker, TrackerCalibration, TrackerWarning,
                             ViewConePolicy, encode_packet, make_tracker)

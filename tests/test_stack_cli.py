@@ -66,7 +66,7 @@ def test_simulate_rejects_bad_input(files, capsys):
 @pytest.mark.filterwarnings("ignore::lfsim.tracking.TrackerWarning")
 def test_simulate_replay_of_a_live_recording(tmp_path, capsys):
     """``--replay`` re-simulates a recorded live session and prints / writes the replay report."""
-    from lfsim.driver import replay
+    from lfsim.evaluation.replay import replay
     from lfsim.tracking import HeadPath
 
     HeadPath.sweep(0.01, 2.0, 4.0).save(tmp_path / "path.csv")

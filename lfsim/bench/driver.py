@@ -34,8 +34,9 @@ def _jit_backend() -> str:
 def _case(width: int, height: int, *, updates: int, iterations: int, jit: str) -> dict:
     from ..driver import Player, VirtualClock
     from ..driver.gl import HeadlessBackend
-    from ..driver.live import LiveLoop, PlanesSource
+    from ..driver.live import LiveLoop
     from ..geometry import Display
+    from ..live_sources import PlanesSource, factorize_masks
     from ..tracking import HeadPath, SimulatedTracker, ViewConePolicy
 
     disp = Display.prototype()
@@ -63,8 +64,8 @@ def _case(width: int, height: int, *, updates: int, iterations: int, jit: str) -
         player = Player(_Timed(be), fps=144.0, clock=clock)
         path = HeadPath.sweep(0.02, 2.0, 30.0, samples=601)
         trk = SimulatedTracker(path, rate_hz=60.0, start_s=0.0, clock=clock)
-        loop = LiveLoop(trk, PlanesSource(disp), disp, player, rank=4, iterations=iterations,
-                        initial_iterations=iterations, cone=ViewConePolicy(enabled=False), charge_compute=True,
+        loop = LiveLoop(trk, PlanesSource(disp), disp, player, factorize=factorize_masks, rank=4,
+                        iterations=iterations, initial_iterations=iterations, cone=ViewConePolicy(enabled=False), charge_compute=True,
                         fk={"backend": jit, "history_psnr": False})
         # warm-up update (Dr.Jit kernel compilation), not counted
         loop.update()

@@ -23,7 +23,7 @@ error (exit 2); poses whose eyes the display cannot show are dropped, counted an
 then writes what each panel showed (PNG per panel and sub-frame of the last cycle).
 
 A session recorded with ``--record DIR`` is replayed ("what did the viewer see?") by
-``lfsim simulate --replay DIR`` (:func:`lfsim.driver.replay`).
+``lfsim simulate --replay DIR`` (:func:`lfsim.evaluation.replay.replay`).
 """
 
 from __future__ import annotations
@@ -315,9 +315,10 @@ def _run_live(args, calibration) -> int:
 
     from .._files import atomic_write_json
     from ..driver import Player
-    from ..driver.live import LiveLoop, ViewsLookup, target_source
+    from ..driver.live import LiveLoop
     from ..driver.recording import Recorder
     from ..geometry import Display
+    from ..live_sources import ViewsLookup, factorize_masks, target_source
     from ..tracking import SimulatedTracker, TrackerCalibration, TrackerWarning, ViewConePolicy, make_tracker
 
     if args.rank < 1 or args.iterations < 1:
@@ -357,8 +358,9 @@ def _run_live(args, calibration) -> int:
                                          "iterations": args.iterations, "method": args.method, "fps": fps,
                                          "cone": {"enabled": cone.enabled, "k_sigma": cone.k_sigma}},
                            masks_every=args.record_masks_every)
-        loop = LiveLoop(tracker, source, display, player, rank=args.rank, beta=args.beta, iterations=args.iterations,
-                        method=args.method, cone=cone, recorder=rec, fk={"backend": args.backend})
+        loop = LiveLoop(tracker, source, display, player, factorize=factorize_masks, rank=args.rank, beta=args.beta,
+                        iterations=args.iterations, method=args.method, cone=cone, recorder=rec,
+                        fk={"backend": args.backend})
         print(f"lfsim drive: live on {display.width}x{display.height} ({source.describe()['kind']} targets), "
               f"tracker {tracker.describe()['kind']}"
               + (f" on port {tracker.port}" if hasattr(tracker, "port") else "") + f", {duration:g} s",

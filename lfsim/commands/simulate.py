@@ -1,7 +1,7 @@
 """``lfsim simulate MASKS (--eye-cm X,Y,Z ... | --viewer-cm X,Y,Z | --camera-cm X,Y,Z) [--model RUNG]
 [--target VIEWS] --out PERCEIVED [--metrics JSON]``: masks → perceived views through the stack;
 ``lfsim simulate --replay RECORDING [--model RUNG] [--metrics JSON]``: re-simulate a recorded live
-session (:func:`lfsim.driver.recording.replay`) at the true eye positions and print its summary.
+session (:func:`lfsim.evaluation.replay.replay`) at the true eye positions and print its summary.
 
 Renders what eyes (or a camera) see through the simulated dual-LCD stack (:func:`lfsim.stack.
 simulate`) and writes them as a views file (``lfsim.save_views``). Given ``--target VIEWS`` it
@@ -86,7 +86,7 @@ def _eyes(args, targets_eyes):
 def _replay(args) -> int:
     import json
 
-    from ..driver.recording import replay
+    from ..evaluation.replay import replay
 
     if args.masks is not None or args.out is not None or args.target is not None:
         raise ValueError("--replay RECORDING takes no MASKS, --out or --target (the recording holds the masks "

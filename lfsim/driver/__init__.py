@@ -4,8 +4,12 @@ Layers (``docs/driver.md``): :mod:`.drive` (masks → drive levels), :mod:`.play
 (window-system independent engine: double buffer, sub-frame scheduler, frame statistics),
 :mod:`.gl` (moderngl backends: glfw windows and headless EGL framebuffers),
 :mod:`.patterns` (alignment test patterns), :mod:`.live` (tracker → targets → warm-started
-factorization → swap), :mod:`.recording` (session recordings and their replay).
+factorization → swap), :mod:`.interfaces` (the target-source and mask-solver protocols the live
+loop is given), :mod:`.recording` (writing session recordings).
 
+The driver imports neither the renderer, the factorization core, the stack simulator nor
+evaluation (DESIGN §7): concrete target sources and the mask solver are in
+:mod:`lfsim.live_sources`, replaying a recording is :func:`lfsim.evaluation.replay.replay`.
 GL modules import moderngl/glfw only when a backend is created.
 """
 
@@ -21,14 +25,13 @@ __all__ = [
     "PATTERNS", "MODES", "test_pattern",
     "Player", "FrameStats", "SwapEvent", "VirtualClock", "DriverWarning",
     "HeadlessBackend", "WindowBackend", "egl_available",
-    "LiveLoop", "ViewsLookup", "RenderSource", "PlanesSource", "LiveUpdate", "target_source",
-    "Recorder", "replay", "ReplayReport", "load_recording",
+    "LiveLoop", "LiveUpdate", "TargetSource", "MaskSolver",
+    "Recorder", "load_recording",
 ]
 
 _LAZY = {"HeadlessBackend": "gl", "WindowBackend": "gl", "egl_available": "gl",
-         "LiveLoop": "live", "ViewsLookup": "live", "RenderSource": "live", "PlanesSource": "live",
-         "LiveUpdate": "live", "target_source": "live", "Recorder": "recording", "replay": "recording",
-         "ReplayReport": "recording", "load_recording": "recording"}
+         "LiveLoop": "live", "LiveUpdate": "live", "TargetSource": "interfaces", "MaskSolver": "interfaces",
+         "Recorder": "recording", "load_recording": "recording"}
 
 
 __getattr__ = lazy_getattr(__name__, _LAZY, globals())

@@ -3,15 +3,17 @@
 For each new tracker sample (paper §4.2): predict the eye positions at the expected first
 photon, size the view cone to the tracker's measured noise, the head speed and the measured
 latency (paper §3.3, :class:`~lfsim.tracking.ViewConePolicy`), get target views for the
-constrained points from a pluggable *target source*, run ``k`` iterations of
-:func:`lfsim.factorization.factorize` warm-started from the masks on screen, convert to drive levels
-and hand them to the :class:`~lfsim.driver.playback.Player`, which swaps them in at the next
-cycle boundary. When that set's sub-frame 0 is presented the update's end-to-end latency
-(tracker capture → first photon) and its parts are known (:class:`LiveUpdate`).
+constrained points from a pluggable *target source*, run ``k`` iterations of a *mask solver*
+warm-started from the masks on screen, convert to drive levels and hand them to the
+:class:`~lfsim.driver.playback.Player`, which swaps them in at the next cycle boundary. When
+that set's sub-frame 0 is presented the update's end-to-end latency (tracker capture → first
+photon) and its parts are known (:class:`LiveUpdate`).
 
-Target sources: :class:`ViewsLookup` (nearest / inverse-distance blend of pre-rendered views
-around the expected head positions), :class:`RenderSource` (a fast Mitsuba re-render at
-reduced settings), :class:`PlanesSource` (analytic textured planes, exact at any eye).
+The driver imports neither the renderer nor the factorization core (DESIGN §7): the target
+source and the mask solver are injected by the caller through the narrow interfaces of
+:mod:`lfsim.driver.interfaces` (:class:`~lfsim.driver.interfaces.TargetSource`,
+:class:`~lfsim.driver.interfaces.MaskSolver`). The concrete ones (pre-rendered views, a Mitsuba
+re-render, analytic planes; :func:`lfsim.factorization.factorize`) are in :mod:`lfsim.live_sources`.
 """
 
 from __future__ import annotations
@@ -24,131 +26,9 @@ import numpy as np
 
 from ..geometry import Display, check_eyes
 from ..tracking.cone import MotionEstimator, ViewConePolicy
+from .interfaces import check_mask_solver, check_target_source
 
-__all__ = ["LiveLoop", "LiveUpdate", "ViewsLookup", "RenderSource", "PlanesSource", "target_source"]
-
-
-# =========================================================================== target sources
-class ViewsLookup:
-    """Targets from a pre-rendered set of views (``lfsim render`` output) around the head positions.
-
-    Parameters
-    ----------
-    views : (M, H, W, 3) float32
-        Pre-rendered views.
-    eyes : (M, 3) float, metres
-        Their eye points.
-    display : Display
-    mode : {"nearest", "blend"}
-        ``nearest``: the view of the closest pre-rendered eye; ``blend``: inverse-distance
-        weighted mix of the ``k`` closest (smoother under motion, ghosts between far-apart views).
-    k : int
-        Views blended in ``blend`` mode.
-    """
-
-    kind = "views"
-
-    def __init__(self, views, eyes, display: Display, *, mode: str = "nearest", k: int = 3, path: str | None = None):
-        if mode not in ("nearest", "blend"):
-            raise ValueError(f"ViewsLookup: mode must be 'nearest' or 'blend', got {mode!r}")
-        self.views = np.asarray(views, dtype=np.float32)
-        self.eyes = check_eyes(eyes, name="pre-rendered eyes")
-        if self.views.ndim != 4 or self.views.shape[0] != self.eyes.shape[0] or self.views.shape[1:3] != display.shape:
-            raise ValueError(f"ViewsLookup: views {self.views.shape} do not match {self.eyes.shape[0]} eyes on a "
-                             f"{display.width}x{display.height} display")
-        self.display, self.mode, self.k, self.path = display, mode, max(1, int(k)), path
-
-    @classmethod
-    def load(cls, path, *, mode: str = "nearest", k: int = 3) -> "ViewsLookup":
-        from ..io import load_views
-        views, eyes, display = load_views(path)
-        return cls(views, eyes, display, mode=mode, k=k, path=str(path))
-
-    def targets(self, eyes) -> np.ndarray:
-        """Target views ``(N, H, W, 3)`` for the requested eye points."""
-        e = check_eyes(eyes)
-        d = np.linalg.norm(e[:, None, :] - self.eyes[None, :, :], axis=-1)       # (N, M)
-        if self.mode == "nearest" or self.eyes.shape[0] == 1:
-            return self.views[np.argmin(d, axis=1)].copy()
-        k = min(self.k, self.eyes.shape[0])
-        idx = np.argsort(d, axis=1)[:, :k]                                          # (N, k)
-        dk = np.take_along_axis(d, idx, axis=1)
-        w = 1.0 / np.maximum(dk, 1e-6)
-        w /= w.sum(axis=1, keepdims=True)
-        return np.einsum("nk,nkhwc->nhwc", w.astype(np.float32), self.views[idx])
-
-    def describe(self) -> dict:
-        return {"kind": self.kind, "path": self.path, "mode": self.mode, "k": self.k, "count": int(self.eyes.shape[0])}
-
-
-class RenderSource:
-    """Targets re-rendered with Mitsuba for each update (:func:`lfsim.render.render_views`).
-
-    ``spp`` is kept low for speed (the paper renders its real-time scene in OpenGL); the
-    render cache is off by default since eye positions rarely repeat.
-    """
-
-    kind = "render"
-
-    def __init__(self, scene, display: Display, *, spp: int = 4, max_depth: int | None = None, cache=False,
-                 params: dict | None = None):
-        self.scene, self.display, self.spp, self.max_depth = scene, display, int(spp), max_depth
-        self.cache, self.params = cache, params
-
-    def targets(self, eyes) -> np.ndarray:
-        from ..render import render_views
-        return np.asarray(render_views(self.scene, check_eyes(eyes), self.display, spp=self.spp,
-                                       max_depth=self.max_depth, cache=self.cache, params=self.params),
-                          dtype=np.float32)
-
-    def describe(self) -> dict:
-        return {"kind": self.kind, "scene": str(self.scene), "spp": self.spp, "max_depth": self.max_depth,
-                "params": self.params}
-
-
-class PlanesSource:
-    """Analytic targets: the textured planes of :mod:`lfsim.synthetic`, exact for any eye."""
-
-    kind = "planes"
-
-    def __init__(self, display: Display, depths_m=(-0.03, 0.0, 0.02), *, seed: int = 0, edges: bool = False):
-        self.display, self.depths_m, self.seed, self.edges = display, tuple(float(z) for z in depths_m), int(seed), edges
-
-    def targets(self, eyes) -> np.ndarray:
-        from ..synthetic import planes_views
-        return planes_views(check_eyes(eyes), self.display, self.depths_m, seed=self.seed, edges=self.edges)
-
-    def describe(self) -> dict:
-        return {"kind": self.kind, "depths_m": list(self.depths_m), "seed": self.seed, "edges": self.edges}
-
-
-def target_source(spec: str | dict, display: Display, **kw):
-    """Make a target source from a CLI string or a recorded ``describe()`` dict.
-
-    Strings: ``planes`` (analytic), a views file (``*.exr`` written by ``lfsim render``), or a
-    scene name / XML path (Mitsuba re-render).
-    """
-    if isinstance(spec, dict):
-        kind = spec.get("kind")
-        if kind == "planes":
-            return PlanesSource(display, spec.get("depths_m", (-0.03, 0.0, 0.02)), seed=spec.get("seed", 0),
-                                edges=spec.get("edges", False))
-        if kind == "views":
-            return ViewsLookup.load(spec["path"], mode=spec.get("mode", "nearest"), k=spec.get("k", 3))
-        if kind == "render":
-            return RenderSource(spec["scene"], display, spp=spec.get("spp", 4), max_depth=spec.get("max_depth"),
-                                params=spec.get("params"))
-        raise ValueError(f"unknown target source {spec!r}")
-    s = str(spec)
-    if s == "planes" or s.startswith("planes:"):
-        return PlanesSource(display, **kw)
-    if s.lower().endswith(".exr"):
-        src = ViewsLookup.load(s, **kw)
-        if src.display.shape != display.shape:
-            raise ValueError(f"{s}: views are {src.display.width}x{src.display.height} but the live display is "
-                             f"{display.width}x{display.height}")
-        return src
-    return RenderSource(s, display, **kw)
+__all__ = ["LiveLoop", "LiveUpdate"]
 
 
 # =========================================================================== the loop
@@ -205,8 +85,9 @@ class LiveLoop:
     Parameters
     ----------
     tracker : lfsim.tracking.Tracker
-    source : target source
-        ``targets(eyes) -> (N, H, W, 3)``.
+    source : TargetSource
+        ``targets(eyes) -> (N, H, W, 3)`` and ``describe() -> dict``
+        (:class:`lfsim.driver.interfaces.TargetSource`; concrete ones in :mod:`lfsim.live_sources`).
     display : Display
         Geometry the masks are computed on (a crop is placed at its window offset).
     player : Player
@@ -221,9 +102,11 @@ class LiveLoop:
         Extrapolate the eyes to the expected first photon with the measured head velocity.
     latency_guess_s : float
         Latency assumed for cone sizing and prediction until one has been measured.
-    factorize : callable, optional
-        ``factorize(views, eyes, display, *, rank, beta, iterations, method, init, seed)``
-        (default :func:`lfsim.factorization.factorize`).
+    factorize : MaskSolver
+        Required. ``factorize(views, eyes, display, *, rank, beta, iterations, method, init, seed,
+        **fk)`` returning an object with ``masks`` (:class:`lfsim.masks.Masks`) and optionally
+        ``history`` (:class:`lfsim.driver.interfaces.MaskSolver`), e.g.
+        :func:`lfsim.live_sources.factorize_masks` (:func:`lfsim.factorization.factorize`).
     recorder : Recorder, optional
         Records the tracker stream, the updates and the mask sequence.
     warm_floor : float
@@ -244,12 +127,15 @@ class LiveLoop:
     ["eyes-too-near"]``); the loop keeps the last valid pose.
     """
 
-    def __init__(self, tracker, source, display: Display, player, *, rank: int = 4, beta: float | None = None,
-                 iterations: int = 5, method: str = "exact", cone: ViewConePolicy | None = None, predict: bool = True,
-                 latency_guess_s: float = 0.05, factorize=None, recorder=None, stale_refresh_s: float = 0.1,
+    def __init__(self, tracker, source, display: Display, player, *, factorize, rank: int = 4,
+                 beta: float | None = None, iterations: int = 5, method: str = "exact",
+                 cone: ViewConePolicy | None = None, predict: bool = True,
+                 latency_guess_s: float = 0.05, recorder=None, stale_refresh_s: float = 0.1,
                  seed: int = 0, clock=None, initial_iterations: int | None = None, charge_compute: bool = False,
                  warm_floor: float = 0.02, fk: dict | None = None):
         from ..masks import beta_from_paper
+        check_target_source(source)
+        check_mask_solver(factorize)
         self.tracker, self.source, self.display, self.player = tracker, source, display, player
         self.rank, self.iterations, self.method = int(rank), int(iterations), method
         self.beta = beta_from_paper(0.5, self.rank) if beta is None else float(beta)
@@ -261,9 +147,6 @@ class LiveLoop:
         self.cone = cone or ViewConePolicy()
         self.predict = bool(predict)
         self.latency_guess_s = float(latency_guess_s)
-        if factorize is None:
-            from ..factorization import factorize as _fz
-            factorize = _fz
         self._factorize = factorize
         self.fk = dict(fk or {})
         self.recorder = recorder

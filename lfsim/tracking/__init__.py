@@ -7,7 +7,7 @@ driver's live loop consumes it. See ``docs/driver.md`` ("Tracker protocol").
 from __future__ import annotations
 
 from .base import Tracker, TrackerReading, TrackerStats, TrackerWarning
-from .calibration import TrackerCalibration
+from .tracker_calibration import TrackerCalibration
 from .cone import ConeSpec, MotionEstimator, ViewConePolicy
 from .opentrack import DEFAULT_PORT, PACKET_SIZE, OpentrackUDP, encode_packet, parse_packet
 from .pose import HeadPose, eyes_from_pose, rotation_ypr, ypr_from_rotation

@@ -5,7 +5,7 @@ doubles ``x, y, z`` (centimetres) and ``yaw, pitch, roll`` (degrees), 48 bytes, 
 no timestamp (opentrack ``proto-udp``; default port 4242). The receiver runs a background
 thread that timestamps each datagram on arrival (``time.perf_counter``), rejects malformed ones
 with a counted :class:`~lfsim.tracking.base.TrackerWarning` and maps valid poses into the
-display frame with a :class:`~lfsim.tracking.calibration.TrackerCalibration`.
+display frame with a :class:`~lfsim.tracking.tracker_calibration.TrackerCalibration`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import threading
 import time
 
 from .base import Tracker
-from .calibration import TrackerCalibration
+from .tracker_calibration import TrackerCalibration
 from .pose import HeadPose
 
 __all__ = ["OpentrackUDP", "encode_packet", "parse_packet", "PACKET_SIZE", "DEFAULT_PORT"]

@@ -1,0 +1,187 @@
+"""Concrete target sources and the mask solver for the live loop (and for replaying its recordings).
+
+The driver's live loop (:class:`lfsim.driver.live.LiveLoop`) sees these only through the
+protocols of :mod:`lfsim.driver.interfaces`; the caller (``lfsim drive --live``, a script, a
+benchmark) picks them here and injects them, so the driver never imports the renderer or the
+factorization core (DESIGN §7). Replay (:func:`lfsim.evaluation.replay.replay`) re-creates the
+recorded source from its ``describe()`` dict with :func:`target_source`.
+
+Target sources (:class:`~lfsim.driver.interfaces.TargetSource`):
+
+* :class:`ViewsLookup` — nearest / inverse-distance blend of pre-rendered views;
+* :class:`RenderSource` — a fast Mitsuba re-render at reduced settings (:func:`lfsim.render.render_views`);
+* :class:`PlanesSource` — analytic textured planes (:mod:`lfsim.synthetic`), exact at any eye.
+
+Mask solver (:class:`~lfsim.driver.interfaces.MaskSolver`): :func:`factorize_masks`.
+
+This module sits beside the driver and evaluation (it imports the renderer and the core, lazily,
+and nothing of the driver or evaluation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .geometry import Display, check_eyes
+
+__all__ = ["ViewsLookup", "RenderSource", "PlanesSource", "target_source", "factorize_masks"]
+
+
+class ViewsLookup:
+    """Targets from a pre-rendered set of views (``lfsim render`` output) around the head positions.
+
+    Nearest / inverse-distance blend of the pre-rendered views around the expected eye points.
+
+    Parameters
+    ----------
+    views : (M, H, W, 3) float32
+        Pre-rendered views.
+    eyes : (M, 3) float, metres
+        Their eye points.
+    display : Display
+    mode : {"nearest", "blend"}
+        ``nearest``: the view of the closest pre-rendered eye; ``blend``: inverse-distance
+        weighted mix of the ``k`` closest (smoother under motion, ghosts between far-apart views).
+    k : int
+        Views blended in ``blend`` mode.
+    """
+
+    kind = "views"
+
+    def __init__(self, views, eyes, display: Display, *, mode: str = "nearest", k: int = 3, path: str | None = None):
+        if mode not in ("nearest", "blend"):
+            raise ValueError(f"ViewsLookup: mode must be 'nearest' or 'blend', got {mode!r}")
+        self.views = np.asarray(views, dtype=np.float32)
+        self.eyes = check_eyes(eyes, name="pre-rendered eyes")
+        if self.views.ndim != 4 or self.views.shape[0] != self.eyes.shape[0] or self.views.shape[1:3] != display.shape:
+            raise ValueError(f"ViewsLookup: views {self.views.shape} do not match {self.eyes.shape[0]} eyes on a "
+                             f"{display.width}x{display.height} display")
+        self.display, self.mode, self.k, self.path = display, mode, max(1, int(k)), path
+
+    @classmethod
+    def load(cls, path, *, mode: str = "nearest", k: int = 3) -> "ViewsLookup":
+        from .io import load_views
+        views, eyes, display = load_views(path)
+        return cls(views, eyes, display, mode=mode, k=k, path=str(path))
+
+    def targets(self, eyes) -> np.ndarray:
+        """Target views ``(N, H, W, 3)`` for the requested eye points."""
+        e = check_eyes(eyes)
+        d = np.linalg.norm(e[:, None, :] - self.eyes[None, :, :], axis=-1)       # (N, M)
+        if self.mode == "nearest" or self.eyes.shape[0] == 1:
+            return self.views[np.argmin(d, axis=1)].copy()
+        k = min(self.k, self.eyes.shape[0])
+        idx = np.argsort(d, axis=1)[:, :k]                                          # (N, k)
+        dk = np.take_along_axis(d, idx, axis=1)
+        w = 1.0 / np.maximum(dk, 1e-6)
+        w /= w.sum(axis=1, keepdims=True)
+        return np.einsum("nk,nkhwc->nhwc", w.astype(np.float32), self.views[idx])
+
+    def describe(self) -> dict:
+        return {"kind": self.kind, "path": self.path, "mode": self.mode, "k": self.k, "count": int(self.eyes.shape[0])}
+
+
+class RenderSource:
+    """Targets re-rendered with Mitsuba for each update (:func:`lfsim.render.render_views`).
+
+    ``spp`` is kept low for speed (the paper renders its real-time scene in OpenGL); the
+    render cache is off by default since eye positions rarely repeat.
+    """
+
+    kind = "render"
+
+    def __init__(self, scene, display: Display, *, spp: int = 4, max_depth: int | None = None, cache=False,
+                 params: dict | None = None):
+        self.scene, self.display, self.spp, self.max_depth = scene, display, int(spp), max_depth
+        self.cache, self.params = cache, params
+
+    def targets(self, eyes) -> np.ndarray:
+        from .render import render_views
+        return np.asarray(render_views(self.scene, check_eyes(eyes), self.display, spp=self.spp,
+                                       max_depth=self.max_depth, cache=self.cache, params=self.params),
+                          dtype=np.float32)
+
+    def describe(self) -> dict:
+        return {"kind": self.kind, "scene": str(self.scene), "spp": self.spp, "max_depth": self.max_depth,
+                "params": self.params}
+
+
+class PlanesSource:
+    """Analytic targets: the textured planes of :mod:`lfsim.synthetic`, exact for any eye."""
+
+    kind = "planes"
+
+    def __init__(self, display: Display, depths_m=(-0.03, 0.0, 0.02), *, seed: int = 0, edges: bool = False):
+        self.display, self.depths_m, self.seed, self.edges = display, tuple(float(z) for z in depths_m), int(seed), edges
+
+    def targets(self, eyes) -> np.ndarray:
+        from .synthetic import planes_views
+        return planes_views(check_eyes(eyes), self.display, self.depths_m, seed=self.seed, edges=self.edges)
+
+    def describe(self) -> dict:
+        return {"kind": self.kind, "depths_m": list(self.depths_m), "seed": self.seed, "edges": self.edges}
+
+
+def target_source(spec: str | dict, display: Display, **kw):
+    """Make a target source from a CLI string or a recorded ``describe()`` dict.
+
+    Strings: ``planes`` (analytic), a views file (``*.exr`` written by ``lfsim render``), or a
+    scene name / XML path (Mitsuba re-render).
+    """
+    if isinstance(spec, dict):
+        kind = spec.get("kind")
+        if kind == "planes":
+            return PlanesSource(display, spec.get("depths_m", (-0.03, 0.0, 0.02)), seed=spec.get("seed", 0),
+                                edges=spec.get("edges", False))
+        if kind == "views":
+            return ViewsLookup.load(spec["path"], mode=spec.get("mode", "nearest"), k=spec.get("k", 3))
+        if kind == "render":
+            return RenderSource(spec["scene"], display, spp=spec.get("spp", 4), max_depth=spec.get("max_depth"),
+                                params=spec.get("params"))
+        raise ValueError(f"unknown target source {spec!r}")
+    s = str(spec)
+    if s == "planes" or s.startswith("planes:"):
+        return PlanesSource(display, **kw)
+    if s.lower().endswith(".exr"):
+        src = ViewsLookup.load(s, **kw)
+        if src.display.shape != display.shape:
+            raise ValueError(f"{s}: views are {src.display.width}x{src.display.height} but the live display is "
+                             f"{display.width}x{display.height}")
+        return src
+    return RenderSource(s, display, **kw)
+
+
+def factorize_masks(views, eyes, display: Display, *, rank: int, beta: float, iterations: int,
+                    method: str = "exact", init=None, seed: int = 0, **options):
+    """The live loop's mask solver: :func:`lfsim.factorization.factorize` (imported on first use).
+
+    Parameters
+    ----------
+    views : (N, H, W, 3) float
+        Target views for ``eyes`` (linear radiance in [0, 1]).
+    eyes : (N, 3) float, metres
+        Eye points in the display frame.
+    display : Display
+    rank : int
+        Time-multiplexed frames T.
+    beta : float
+        Brightness scale β (time-average convention, :func:`lfsim.masks.beta_from_paper`).
+    iterations : int
+        Multiplicative-update iterations.
+    method : str
+        Factorization method (:data:`lfsim.factorization.METHODS`).
+    init : Masks, optional
+        Warm start (the masks on screen); None: random from ``seed``.
+    seed : int
+    **options
+        Passed on to ``factorize`` (``backend``, ``history_psnr``, ...).
+
+    Returns
+    -------
+    lfsim.factorization.FactorizeResult
+        ``masks`` and ``history`` (per-iteration PSNR in dB).
+    """
+    from .factorization import factorize
+
+    return factorize(views, eyes, display, rank=rank, beta=beta, iterations=iterations, method=method,
+                     init=init, seed=seed, **options)
