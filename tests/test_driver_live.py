@@ -6,6 +6,7 @@ import json
 import socket
 import threading
 import time
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -274,3 +275,75 @@ def test_render_source_is_a_low_spp_render_views(disp):
     ref = render_views("plane", eyes, small, spp=2, cache=False)
     assert got.shape == (2, 12, 16, 3) and got.dtype == np.float32
     np.testing.assert_array_equal(got, ref)                     # same seed, same settings: identical
+
+
+_DRIVER_ALONE = r"""
+import sys
+from types import SimpleNamespace
+import numpy as np
+import lfsim
+from lfsim.driver import LiveLoop, Player, VirtualClock
+from lfsim.driver.interfaces import MaskSolver, TargetSource
+from lfsim.geometry import Display
+from lfsim.masks import Masks
+from lfsim.tracking import HeadPath, SimulatedTracker, ViewConePolicy
+
+class Grey:                                     # a duck-typed target source: uniform 0.25 views
+    def targets(self, eyes):
+        return np.full((len(eyes), 12, 16, 3), 0.25, np.float32)
+    def describe(self):
+        return {"kind": "grey"}
+
+def solver(views, eyes, display, *, rank, beta, iterations, method, init, seed, **kw):
+    half = np.full((rank, display.height, display.width, 3), 0.5, np.float32)
+    return SimpleNamespace(masks=Masks(front=half, rear=half.copy(), display=display, eyes=eyes, beta=beta),
+                           history=[{"psnr_db": 42.0}])
+
+class Null:
+    vsync = False
+    def __init__(self, size, bits=8): self.panel_size, self.bit_depth = size, bits
+    def upload(self, slot, dset): pass
+    def present(self, slot, t): pass
+
+disp = Display.prototype().crop(16, 12)
+clock = VirtualClock()
+trk = SimulatedTracker(HeadPath.static(), rate_hz=30.0, start_s=0.0, clock=clock)
+player = Player(Null((16, 12)), fps=144.0, clock=clock)
+assert isinstance(Grey(), TargetSource) and isinstance(solver, MaskSolver)
+loop = LiveLoop(trk, Grey(), disp, player, factorize=solver, rank=2, cone=ViewConePolicy(enabled=False))
+loop.run(0.2, threaded=False)
+shown = [u for u in loop.updates if u.first_photon_s is not None]
+assert len(shown) >= 4 and all(u.psnr_db == 42.0 for u in shown), loop.updates
+heavy = sorted(m for m in sys.modules if m.split(".")[:2] in (["lfsim", "render"], ["lfsim", "factorization"],
+               ["lfsim", "stack"], ["lfsim", "evaluation"], ["lfsim", "live_sources"]) or m in ("mitsuba", "drjit"))
+print("HEAVY", heavy)
+"""
+
+
+def test_live_loop_runs_with_injected_source_and_solver_and_loads_no_renderer_or_core():
+    """Through its narrow interface the driver runs a live session (tracker → targets → solver →
+    swaps) with duck-typed parts, and loads neither the renderer, the factorization core, the
+    stack, evaluation nor Mitsuba/Dr.Jit (checked in a fresh interpreter)."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(Path(__file__).resolve().parents[1]),
+                                                                    os.environ.get("PYTHONPATH")])))
+    out = subprocess.run([sys.executable, "-c", _DRIVER_ALONE], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "HEAVY []" in out.stdout, out.stdout
+
+
+def test_replay_lives_with_evaluation_not_in_the_driver():
+    """Replay is simulation: lfsim.replay is lfsim.evaluation.replay.replay; the driver package
+    offers the recorder and the format reader (from the ground floor), no replay."""
+    import lfsim.driver
+    import lfsim.driver.recording as recording
+    import lfsim.evaluation.replay as ev
+    import lfsim.recording_format as fmt
+
+    assert lfsim.replay is ev.replay and ev.load_recording is fmt.load_recording
+    assert recording.load_recording is fmt.load_recording and lfsim.driver.load_recording is fmt.load_recording
+    for name in ("replay", "ReplayReport", "RenderSource", "PlanesSource", "ViewsLookup", "target_source"):
+        assert not hasattr(lfsim.driver, name) and not hasattr(recording, name), name

@@ -281,3 +281,30 @@ def test_bad_timing_flags_are_one_line_errors(flag, value, unit, capsys):
     err = capsys.readouterr().err.strip()
     assert rc == 2
     assert err == f"lfsim drive: error: {flag} must be a positive finite number of {unit}, got {float(value):g}"
+
+
+# ------------------------------------------------------------------ the live loop's narrow interface
+def test_live_loop_needs_an_injected_solver_and_a_target_source(disp):
+    """The driver no longer falls back to lfsim.factorization: the solver must be passed, and a
+    source without targets(eyes) or a solver that is not callable is a one-line TypeError."""
+    clock = VirtualClock()
+    trk = SimulatedTracker(HeadPath.static(), rate_hz=30.0, start_s=0.0, clock=clock)
+    player = Player(_Backend((disp.width, disp.height)), fps=144.0, clock=clock)
+    with pytest.raises(TypeError, match="factorize"):
+        LiveLoop(trk, PlanesSource(disp), disp, player, rank=2)
+    with pytest.raises(TypeError, match=r"^the live loop needs a target source with a targets\(eyes\) method, "
+                                        r"got ndarray"):
+        LiveLoop(trk, np.zeros((2, 16, 24, 3)), disp, player, rank=2, factorize=_flat_factorize)
+    with pytest.raises(TypeError, match=r"^the live loop needs a mask solver, .* got str"):
+        LiveLoop(trk, PlanesSource(disp), disp, player, rank=2, factorize="exact")
+
+
+def test_recording_whose_session_is_not_an_object_is_a_one_line_error(tmp_path, capsys):
+    rec = tmp_path / "rec"
+    rec.mkdir()
+    (rec / "session.json").write_text("[1, 2]", encoding="utf-8")
+    with pytest.raises(ValueError, match=r"session\.json: not a JSON object$"):
+        load_recording(rec)
+    assert main(["simulate", "--replay", str(rec)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("lfsim simulate: error: ") and "session.json: not a JSON object" in err[0]

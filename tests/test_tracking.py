@@ -71,6 +71,17 @@ def test_calibration_maps_and_inverts():
         TrackerCalibration.from_dict({"rotation": np.eye(3).tolist()})
 
 
+def test_tracker_calibration_module_says_which_calibration():
+    """The tracker→display frame transform is lfsim.tracking.tracker_calibration (not a third
+    module called ``calibration``, beside the drive and stack calibrations)."""
+    import importlib.util
+
+    from lfsim.tracking import tracker_calibration
+
+    assert tracker_calibration.TrackerCalibration is TrackerCalibration
+    assert TrackerCalibration.__module__ == "lfsim.tracking.tracker_calibration"
+    assert importlib.util.find_spec("lfsim.tracking.calibration") is None
+
 def test_identity_calibration_is_the_identity_and_the_75cm_default_says_so():
     pose = HeadPose((0.03, -0.04, 0.6), 15, 5, -3)
     ident = TrackerCalibration.identity()
