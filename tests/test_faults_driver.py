@@ -307,4 +307,5 @@ def test_recording_whose_session_is_not_an_object_is_a_one_line_error(tmp_path, 
         load_recording(rec)
     assert main(["simulate", "--replay", str(rec)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("lfsim simulate: error: ") and "session.json: not a JSON object" in err[0]
+    assert len(err) == 1 and err[0].startswith("lfsim simulate: error: ")
+    assert err[0].endswith("session.json: not a JSON object")

@@ -65,8 +65,8 @@ def _case(width: int, height: int, *, updates: int, iterations: int, jit: str) -
         path = HeadPath.sweep(0.02, 2.0, 30.0, samples=601)
         trk = SimulatedTracker(path, rate_hz=60.0, start_s=0.0, clock=clock)
         loop = LiveLoop(trk, PlanesSource(disp), disp, player, factorize=factorize_masks, rank=4,
-                        iterations=iterations, initial_iterations=iterations, cone=ViewConePolicy(enabled=False), charge_compute=True,
-                        fk={"backend": jit, "history_psnr": False})
+                        iterations=iterations, initial_iterations=iterations, cone=ViewConePolicy(enabled=False),
+                        charge_compute=True, fk={"backend": jit, "history_psnr": False})
         # warm-up update (Dr.Jit kernel compilation), not counted
         loop.update()
         player.step()
