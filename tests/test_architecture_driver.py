@@ -196,3 +196,16 @@ def test_no_import_cycles_between_lfsim_packages(graph):
             continue
         edges.setdefault(a, set()).update(b for b in map(_node, targets) if b is not None and b != a)
     assert _cycles(edges) == []
+
+
+def test_driver_and_tracking_define_no_library_functions_named_test():
+    """A library function called ``test_*`` is collected by pytest wherever a test module imports
+    it (and reads as a test to a maintainer): the driver's pattern builder is ``alignment_pattern``."""
+    found = []
+    for sub in ("driver", "tracking"):
+        for path in sorted((ROOT / sub).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) and \
+                        node.name.lower().startswith("test"):
+                    found.append(f"{_module_name(path)}.{node.name}")
+    assert found == []

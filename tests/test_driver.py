@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from lfsim.calibration import DriveCalibration
-from lfsim.driver import (DriverWarning, DriveSet, Player, VirtualClock, drive_set, drive_to_masks, test_pattern)
+from lfsim.driver import (DriverWarning, DriveSet, Player, VirtualClock, alignment_pattern, drive_set, drive_to_masks)
 from lfsim.driver.gl import egl_available
 from lfsim.geometry import Display, eyes_from_head
 from lfsim.masks import Masks
@@ -90,23 +90,23 @@ def test_calibration_from_mask_file_extra_and_bit_depth_checks(disp):
 
 
 def test_test_patterns():
-    ds = test_pattern("cross", (9, 7))
+    ds = alignment_pattern("cross", (9, 7))
     img = ds.front[0, ..., 0]
     assert ds.rank == 1 and set(np.unique(img)) == {0, 255}
     assert np.all(img[:, 4] == 255) and np.all(img[3, :] == 255) and img.sum() == 255 * (9 + 7 - 1)
-    flip = test_pattern("grid:4@flip", (16, 8))
+    flip = alignment_pattern("grid:4@flip", (16, 8))
     assert flip.rank == 2
     np.testing.assert_array_equal(flip.front[0], flip.rear[1])
     assert np.all(flip.front[1] == 255) and np.all(flip.rear[0] == 255)
-    assert np.all(test_pattern("solid:77", (4, 4)).front == 77)
-    ramp = test_pattern("ramp:4", (8, 2), 10).front[0, 0, :, 0]
+    assert np.all(alignment_pattern("solid:77", (4, 4)).front == 77)
+    ramp = alignment_pattern("ramp:4", (8, 2), 10).front[0, 0, :, 0]
     np.testing.assert_array_equal(ramp, [0, 0, 341, 341, 682, 682, 1023, 1023])
-    c = test_pattern("corners:8", (20, 16)).front[0, ..., 0]
+    c = alignment_pattern("corners:8", (20, 16)).front[0, ..., 0]
     assert c[0, 0] == 255 and c[2, 2] == 255 and c[-3, -3] == 0        # only the top-left is doubled
     for bad, msg in [("spiral", "unknown test pattern"), ("grid@side", "mode"), ("grid:x", "integer"),
                      ("solid:999", r"\[0, 255\]")]:
         with pytest.raises(ValueError, match=msg):
-            test_pattern(bad, (8, 8))
+            alignment_pattern(bad, (8, 8))
 
 
 class _RecordingBackend:
@@ -130,7 +130,7 @@ def test_scheduler_timing_stats_with_virtual_clock():
     be = _RecordingBackend((8, 4))
     clock = VirtualClock(0.0)
     p = Player(be, fps=100.0, clock=clock)
-    ds = test_pattern("grid:2@flip", (8, 4))
+    ds = alignment_pattern("grid:2@flip", (8, 4))
     p.submit(ds)
     p.run(frames=10)
     assert be.shown == [(ds.serial, t % 2) for t in range(10)]
@@ -149,7 +149,7 @@ def test_scheduler_timing_stats_with_virtual_clock():
 def test_double_buffer_swaps_only_at_cycle_boundaries():
     be = _RecordingBackend((8, 4))
     p = Player(be, paced=False, clock=VirtualClock())
-    a = test_pattern("solid:1", (8, 4))
+    a = alignment_pattern("solid:1", (8, 4))
     a = DriveSet(np.repeat(a.front, 4, 0), np.repeat(a.rear, 4, 0), 8, source="A")         # T = 4
     b = DriveSet(np.repeat(a.front[:1], 3, 0), np.repeat(a.rear[:1], 3, 0), 8, source="B")  # T = 3
     c = DriveSet(a.front, a.rear, 8, source="C")
@@ -168,7 +168,7 @@ def test_double_buffer_swaps_only_at_cycle_boundaries():
 def test_double_buffer_threaded_submits_never_half_shown():
     be = _RecordingBackend((4, 2))
     p = Player(be, paced=False)
-    base = test_pattern("solid:3", (4, 2))
+    base = alignment_pattern("solid:3", (4, 2))
     sets = [DriveSet(np.repeat(base.front, 4, 0), np.repeat(base.rear, 4, 0), 8, source=f"s{i}") for i in range(40)]
     p.submit(sets[0])
     stop = threading.Event()
@@ -284,7 +284,7 @@ def test_crop_is_placed_at_its_window_offset_and_panels_can_be_mirrored():
 
 @needs_gl
 def test_test_pattern_on_panels(headless, disp):
-    ds = test_pattern("corners:6@flip", (disp.width, disp.height))
+    ds = alignment_pattern("corners:6@flip", (disp.width, disp.height))
     p = Player(headless, paced=False)
     p.submit(ds)
     p.step()
@@ -353,7 +353,7 @@ def test_vsync_schedule_is_anchored_at_the_blank(phase):
     clock = VirtualClock(0.0)
     period = 1 / 144.0
     p = Player(_VsyncBackend((8, 4), clock, period, phase * period), fps=144.0, clock=clock)
-    p.submit(test_pattern("grid:2@flip", (8, 4)))
+    p.submit(alignment_pattern("grid:2@flip", (8, 4)))
     p.run(frames=50)
     st = p.stats.to_dict()
     assert st["presented"] == 50 and st["missed"] == 0
@@ -364,7 +364,7 @@ def test_vsync_that_does_not_block_is_paced_by_the_clock():
     """A swap that returns at once (vsync ignored) must not race through the sub-frames."""
     clock = VirtualClock(0.0)
     p = Player(_VsyncBackend((8, 4), clock, 1 / 144.0, 0.0, blocking=False), fps=144.0, clock=clock)
-    p.submit(test_pattern("grid:2@flip", (8, 4)))
+    p.submit(alignment_pattern("grid:2@flip", (8, 4)))
     p.run(frames=30)
     st = p.stats.to_dict()
     assert st["achieved_hz"] == pytest.approx(144.0, rel=1e-6) and st["missed"] == 0

@@ -9,7 +9,7 @@ import pytest
 
 import lfsim
 from lfsim.cli import main
-from lfsim.driver import drive_set, test_pattern
+from lfsim.driver import alignment_pattern, drive_set
 from lfsim.driver.gl import egl_available
 from lfsim.masks import Masks
 
@@ -57,7 +57,7 @@ def test_cli_test_pattern(tmp_path):
     rc = main(["drive", "--headless", "--test-pattern", "grid:8@flip", "--panel-size", "40x24", "--duration", "0.1",
                "--dump", str(tmp_path)])
     assert rc == 0
-    ds = test_pattern("grid:8@flip", (40, 24))
+    ds = alignment_pattern("grid:8@flip", (40, 24))
     np.testing.assert_array_equal(_read_png(tmp_path / "front_t0.png"), ds.front[0])
     np.testing.assert_array_equal(_read_png(tmp_path / "rear_t1.png"), ds.rear[1])
 

@@ -198,7 +198,7 @@ def run(args) -> int:
 
     from .._files import atomic_write_json
     from ..calibration import DriveCalibration
-    from ..driver import DriverWarning, Player, test_pattern
+    from ..driver import DriverWarning, Player, alignment_pattern
 
     _check_positive(args, ("--fps", "--duration", "--hold", "--tracker-timeout"))
     if args.record_masks_every < 0:
@@ -251,7 +251,7 @@ def run(args) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DriverWarning)     # reported below, once each
             if args.test_pattern:
-                player.submit(test_pattern(args.test_pattern, panel, bits))
+                player.submit(alignment_pattern(args.test_pattern, panel, bits))
                 playlist = []
             else:
                 playlist = list(args.masks)

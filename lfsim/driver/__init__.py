@@ -17,12 +17,12 @@ from __future__ import annotations
 
 from .._lazy import lazy_getattr
 from .drive import DriveSet, drive_set, drive_to_masks, resolve_calibrations
-from .patterns import MODES, PATTERNS, test_pattern
+from .patterns import MODES, PATTERNS, alignment_pattern
 from .playback import DriverWarning, FrameStats, Player, SwapEvent, VirtualClock
 
 __all__ = [
     "DriveSet", "drive_set", "drive_to_masks", "resolve_calibrations",
-    "PATTERNS", "MODES", "test_pattern",
+    "PATTERNS", "MODES", "alignment_pattern",
     "Player", "FrameStats", "SwapEvent", "VirtualClock", "DriverWarning",
     "HeadlessBackend", "WindowBackend", "egl_available",
     "LiveLoop", "LiveUpdate", "TargetSource", "MaskSolver",

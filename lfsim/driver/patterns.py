@@ -26,7 +26,7 @@ import numpy as np
 
 from .drive import DriveSet
 
-__all__ = ["test_pattern", "PATTERNS", "MODES"]
+__all__ = ["alignment_pattern", "PATTERNS", "MODES"]
 
 PATTERNS = ("cross", "grid", "checker", "solid", "ramp", "corners")
 MODES = ("both", "front", "rear", "flip")
@@ -67,10 +67,27 @@ def _image(kind: str, param: int | None, W: int, H: int, top: int) -> np.ndarray
     return np.repeat(np.where(on, top, 0)[..., None], 3, axis=-1)
 
 
-def test_pattern(name: str, panel_size: tuple[int, int], bit_depth: int = 8) -> DriveSet:
-    """The :class:`DriveSet` of a test pattern for panels of ``panel_size`` (W, H).
+def alignment_pattern(name: str, panel_size: tuple[int, int], bit_depth: int = 8) -> DriveSet:
+    """The :class:`DriveSet` of an alignment test pattern (``lfsim drive --test-pattern NAME``).
 
-    See the module docstring for the names. Raises ValueError for unknown names or parameters.
+    Parameters
+    ----------
+    name : str
+        ``KIND[:PARAM][@MODE]`` (module docstring).
+    panel_size : (int, int)
+        Panel size ``(W, H)`` in pixels.
+    bit_depth : int
+        Bits per channel; white is drive level ``2**bit_depth - 1``.
+
+    Returns
+    -------
+    DriveSet
+        ``(1, H, W, 3)`` per panel, or ``(2, H, W, 3)`` in ``flip`` mode.
+
+    Raises
+    ------
+    ValueError
+        Unknown kind or mode, or a parameter that is not a (positive) integer.
     """
     spec, _, mode = name.partition("@")
     mode = mode or "both"
@@ -96,6 +113,3 @@ def test_pattern(name: str, panel_size: tuple[int, int], bit_depth: int = 8) -> 
     else:                                                      # flip: pattern on front, then on rear
         front, rear = np.concatenate([img, white]), np.concatenate([white, img])
     return DriveSet(front, rear, bit_depth, source=f"test pattern {name}", meta={"pattern": name})
-
-
-test_pattern.__test__ = False   # not a pytest test despite the name
