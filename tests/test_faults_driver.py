@@ -152,10 +152,10 @@ def test_recorder_flushes_each_line_and_logs_a_mask_set_only_once_its_file_is_co
 def test_silent_tracker_is_an_error_after_the_timeout(disp):
     clock = VirtualClock()
     with OpentrackUDP(port=0) as trk:
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:   # two malformed datagrams only
+        # send inside pytest.warns: the receiver thread warns as soon as the first datagram lands
+        with pytest.warns(TrackerWarning), socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.sendto(b"\x00" * 12, ("127.0.0.1", trk.port))             # two malformed datagrams only
             s.sendto(b"\x00" * 12, ("127.0.0.1", trk.port))
-            s.sendto(b"\x00" * 12, ("127.0.0.1", trk.port))
-        with pytest.warns(TrackerWarning):
             assert trk.wait_for(2, timeout_s=60.0)
         player = Player(_Backend((disp.width, disp.height)), clock=clock)
         loop = LiveLoop(trk, PlanesSource(disp), disp, player, rank=2, factorize=_flat_factorize,
