@@ -9,7 +9,7 @@ import pytest
 
 import lfsim
 from lfsim.cli import main
-from lfsim.driver import drive_set, make_test_pattern
+from lfsim.driver import alignment_pattern, drive_set
 from lfsim.driver.gl import egl_available
 from lfsim.masks import Masks
 
@@ -57,7 +57,7 @@ def test_cli_test_pattern(tmp_path):
     rc = main(["drive", "--headless", "--test-pattern", "grid:8@flip", "--panel-size", "40x24", "--duration", "0.1",
                "--dump", str(tmp_path)])
     assert rc == 0
-    ds = make_test_pattern("grid:8@flip", (40, 24))
+    ds = alignment_pattern("grid:8@flip", (40, 24))
     np.testing.assert_array_equal(_read_png(tmp_path / "front_t0.png"), ds.front[0])
     np.testing.assert_array_equal(_read_png(tmp_path / "rear_t1.png"), ds.rear[1])
 
@@ -79,7 +79,7 @@ def test_cli_live_sim_record_and_replay(tmp_path, capsys):
     first live mask set (however long the first update and its kernel compilation take), so
     at least one update is shown; the assertions are on counts and the simulated tracker's
     exact latency, not on rates."""
-    from lfsim.driver import replay
+    from lfsim.evaluation.replay import replay
     from lfsim.tracking import HeadPath
     HeadPath.sweep(0.01, 2.0, 4.0).save(tmp_path / "path.csv")
     rc = main(["drive", "--live", "planes", "--crop", "32x24", "--panel-size", "32x24", "--headless",

@@ -22,10 +22,12 @@ import numpy as np
 import pytest
 
 from lfsim.cli import main
-from lfsim.driver import LiveLoop, Player, PlanesSource, Recorder, SwapEvent, VirtualClock, replay
+from lfsim.driver import LiveLoop, Player, Recorder, SwapEvent, VirtualClock
 from lfsim.driver.live import LiveUpdate
 from lfsim.driver.recording import load_recording
+from lfsim.evaluation.replay import replay
 from lfsim.geometry import Display, eyes_from_head
+from lfsim.live_sources import PlanesSource
 from lfsim.masks import Masks
 from lfsim.tracking import (HeadPath, OpentrackUDP, SimulatedTracker, TrackerCalibration, TrackerWarning,
                             ViewConePolicy, encode_packet, make_tracker)
@@ -150,10 +152,10 @@ def test_recorder_flushes_each_line_and_logs_a_mask_set_only_once_its_file_is_co
 def test_silent_tracker_is_an_error_after_the_timeout(disp):
     clock = VirtualClock()
     with OpentrackUDP(port=0) as trk:
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:   # two malformed datagrams only
+        # send inside pytest.warns: the receiver thread warns as soon as the first datagram lands
+        with pytest.warns(TrackerWarning), socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.sendto(b"\x00" * 12, ("127.0.0.1", trk.port))             # two malformed datagrams only
             s.sendto(b"\x00" * 12, ("127.0.0.1", trk.port))
-            s.sendto(b"\x00" * 12, ("127.0.0.1", trk.port))
-        with pytest.warns(TrackerWarning):
             assert trk.wait_for(2, timeout_s=60.0)
         player = Player(_Backend((disp.width, disp.height)), clock=clock)
         loop = LiveLoop(trk, PlanesSource(disp), disp, player, rank=2, factorize=_flat_factorize,
@@ -279,3 +281,31 @@ def test_bad_timing_flags_are_one_line_errors(flag, value, unit, capsys):
     err = capsys.readouterr().err.strip()
     assert rc == 2
     assert err == f"lfsim drive: error: {flag} must be a positive finite number of {unit}, got {float(value):g}"
+
+
+# ------------------------------------------------------------------ the live loop's narrow interface
+def test_live_loop_needs_an_injected_solver_and_a_target_source(disp):
+    """The driver no longer falls back to lfsim.factorization: the solver must be passed, and a
+    source without targets(eyes) or a solver that is not callable is a one-line TypeError."""
+    clock = VirtualClock()
+    trk = SimulatedTracker(HeadPath.static(), rate_hz=30.0, start_s=0.0, clock=clock)
+    player = Player(_Backend((disp.width, disp.height)), fps=144.0, clock=clock)
+    with pytest.raises(TypeError, match="factorize"):
+        LiveLoop(trk, PlanesSource(disp), disp, player, rank=2)
+    with pytest.raises(TypeError, match=r"^the live loop needs a target source with a targets\(eyes\) method, "
+                                        r"got ndarray"):
+        LiveLoop(trk, np.zeros((2, 16, 24, 3)), disp, player, rank=2, factorize=_flat_factorize)
+    with pytest.raises(TypeError, match=r"^the live loop needs a mask solver, .* got str"):
+        LiveLoop(trk, PlanesSource(disp), disp, player, rank=2, factorize="exact")
+
+
+def test_recording_whose_session_is_not_an_object_is_a_one_line_error(tmp_path, capsys):
+    rec = tmp_path / "rec"
+    rec.mkdir()
+    (rec / "session.json").write_text("[1, 2]", encoding="utf-8")
+    with pytest.raises(ValueError, match=r"session\.json: not a JSON object$"):
+        load_recording(rec)
+    assert main(["simulate", "--replay", str(rec)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("lfsim simulate: error: ")
+    assert err[0].endswith("session.json: not a JSON object")
