@@ -115,8 +115,7 @@ def run_demo(out="results/demo", *, scene: str = DEFAULT_SCENE, crop=DEFAULT_CRO
 
     from . import Display, eyes_from_head, factorize, reconstruct, save_masks, save_views
     from ._console import progress as progress_bar
-    from ._files import atomic_path, atomic_write_json
-    from .commands._args import check_outputs
+    from ._files import atomic_path, atomic_write_json, check_outputs
     from .evaluation.cases import score
     from .factorization import METHODS, check_size
     from .geometry import check_eyes, perceived_fov_deg

@@ -199,7 +199,6 @@ def run(args) -> int:
     import json
     import warnings
 
-    from .._files import atomic_write_json
     from ..drive_levels import DriveCalibration
     from ..driver import DriverWarning, Player, alignment_pattern
 
