@@ -79,3 +79,35 @@ def test_cli_lists_experiments_and_rejects_unknown(capsys):
         assert p.stem in out
     assert main(["figures", "nope", "--out", "/nonexistent/never-written"]) == 2
     assert "no experiment 'nope'" in capsys.readouterr().err
+
+
+def test_typed_sections_hold_the_defaults():
+    """The defaults live once, in the typed sections; a case reads them from there."""
+    from lfsim.evaluation.cases import beta_of, case_eyes
+    from lfsim.evaluation.config import Conventional, Factorize, Viewer
+
+    f = Factorize.of({})
+    assert (f.method, f.iterations, f.rank, f.beta_paper, f.seed) == ("exact", 50, 4, 0.5, 0)
+    assert f.betas() == (0.125, 0.5) and beta_of({}, 2) == (0.25, 0.5)
+    assert Factorize.of({"beta": 0.2, "rank": 2}).betas() == pytest.approx((0.2, 0.4))
+    assert Viewer.of({"distance_cm": 60.0}).head == (0.0, 0.0, 60.0)
+    c = Conventional.of({})
+    e, _ = case_eyes({"mode": "conventional"})
+    assert e.shape == (c.views * c.vviews, 3)
+    with pytest.raises(AttributeError):
+        f.rank = 2                                   # frozen
+    with pytest.raises(ValueError, match=r"\[factorize\]: unknown key 'rnak'"):
+        Factorize.of({"rnak": 2}, where="[factorize]")
+
+
+@pytest.mark.parametrize("raw, match", [
+    ({"figure": "fov", "sweep": {"ranks": [1, 2]}}, r"\[sweep\] \(used by figure family 'fov'\): unknown key 'ranks'"),
+    ({"figure": "rank", "sweep": {"fovs_deg": [5.0]}}, r"family 'rank'\): unknown key 'fovs_deg'"),
+    ({"figure": "tracking", "quick": {"sweep": {"seeds": [1]}}}, r"with \[quick\]\): \[sweep\].*unknown key 'seeds'"),
+])
+def test_sweep_keys_the_family_does_not_use_are_errors(raw, match):
+    """A ``[sweep]`` key valid for some family but ignored by this one is named (it used to be
+    silently ignored)."""
+    with pytest.raises(ValueError, match=match) as exc:
+        experiment_from_dict(raw, name="bad", source="evaluation/bad.toml")
+    assert "evaluation/bad.toml" in str(exc.value)

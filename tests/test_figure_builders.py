@@ -49,3 +49,177 @@ def test_fov_builder_columns(fov_rows):
     # at 40° five views at rank 2 cannot be reproduced as well as two tracked eyes
     assert wide["tracked_psnr_db"] > wide["conventional_psnr_db"] + 3.0, wide
     assert np.isfinite([r["tracked_psnr_db"] for r in rows]).all()
+
+
+# ----------------------------------------------------------------------------- the other families
+TINY_BASE = {
+    "scene": {"source": "synthetic", "depths_cm": [-3.0, 0.0, 2.0], "seed": 1},
+    "display": {"crop": [24, 16]},
+    "factorize": {"iterations": 4, "beta_paper": 0.5},
+}
+
+
+def _run(raw, tmp_path, name, **ctx):
+    exp = experiment_from_dict(raw, name=name)
+    outs = run_experiment(exp, RunContext(out=tmp_path, progress=False, inline=ctx.pop("inline", True), **ctx))
+    rec = json.loads((tmp_path / f"{name}.json").read_text())
+    for kind in ("png", "svg", "csv", "json"):
+        assert outs[kind].endswith(f"{name}.{kind}")
+    return exp, rec
+
+
+def test_depth_builder_rows(tmp_path):
+    raw = {"figure": "depth", **TINY_BASE, "scene": {**TINY_BASE["scene"], "center_cm": 5.0},
+           "conventional": {"fov_deg": 10.0, "views": 3},
+           "sweep": {"depth_offsets_cm": [-10.0, 5.0], "ranks": [1, 2], "show_depths_cm": [5.0], "show_rank": 2}}
+    exp, rec = _run(raw, tmp_path, "d")
+    rows = rec["rows"]
+    # mode-major, then rank, then depth
+    assert [(r["mode"], r["rank"], r["depth_offset_cm"]) for r in rows] == [
+        (m, k, d) for m in ("tracked", "conventional") for k in (1, 2) for d in (-10.0, 5.0)]
+    # the sweep axis is the scene centre's z: the scene parameter is the offset minus the centre (5 cm)
+    assert [r["scene_param_offset_cm"] for r in rows[:2]] == [-15.0, 0.0]
+    assert {r["views"] for r in rows if r["mode"] == "tracked"} == {2}
+    assert {r["views"] for r in rows if r["mode"] == "conventional"} == {3}
+    assert [r["beta"] for r in rows[:4]] == pytest.approx([0.5, 0.5, 0.25, 0.25])
+    assert "Conventional: 3 views over 10.0°" in rec["caption"] and "at rank 2" in rec["caption"]
+    from lfsim.evaluation.families import depth
+
+    kept = [c for c in depth.cases(exp) if "keep" in c]
+    assert [(c["mode"], c["factorize"]["rank"], c["scene"]["depth_offset_cm"]) for c in kept] == [
+        ("tracked", 2, 0.0), ("conventional", 2, 0.0)]
+
+
+def test_patterns_builder_rows(tmp_path):
+    _, rec = _run({"figure": "patterns", **TINY_BASE}, tmp_path, "p")
+    rows = rec["rows"]
+    assert [r["view"] for r in rows] == ["left eye", "right eye"]
+    # no rank in the file: the factorize default, T = 4, so β = 0.5 / 4
+    assert {r["rank"] for r in rows} == {4} and rows[0]["beta"] == pytest.approx(0.125)
+    for r in rows:
+        assert 0.0 <= r["front_mean_transmittance"] <= 1.0 and 0.0 <= r["rear_mean_transmittance"] <= 1.0
+        assert r["psnr_db"] > 15.0
+    assert "divided by β = 0.125" in rec["caption"]
+
+
+def test_wide_fov_builder_spans_the_target_fov(tmp_path):
+    from lfsim.evaluation.families import wide_fov
+
+    raw = {"figure": "wide_fov", **TINY_BASE, "display": {"crop": [32, 16]},
+           "conventional": {"views": 3}, "sweep": {"target_fov_deg": [40.0, 0.0], "columns": 2}}
+    exp, rec = _run(raw, tmp_path, "wf")
+    rows = rec["rows"]
+    assert [r["mode"] for r in rows] == ["tracked", "tracked", "conventional", "conventional"]
+    a = [r["h_angle_deg"] for r in rows[:2]]
+    assert a[0] == pytest.approx(-a[1]) and a[1] > 0 and {r["v_angle_deg"] for r in rows} == {0.0}
+    # the positions are bisected so that the eyes span the target FOV by the paper's measure
+    assert rec["extra"]["perceived_fov_deg"][0] == pytest.approx(40.0, abs=0.01)
+    # a partial [conventional] table: the family's defaults fill in the rest, the same for the
+    # case that runs, the caption and the measured cone (before, the case used 10°×0°, 3×1 views)
+    (conv,) = [c for c in wide_fov.cases(exp) if c["mode"] == "conventional"]
+    assert conv["conventional"] == {"fov_deg": 10.0, "vfov_deg": 10.0, "views": 3, "vviews": 5}
+    assert "3×5 views over 10°×10°" in rec["caption"]
+    import lfsim
+
+    d = lfsim.Display.prototype().crop(32, 16)
+    want = lfsim.perceived_fov_deg(lfsim.conventional_eyes((10.0, 10.0), (3, 5), 0.75), d)
+    assert rec["extra"]["conventional_fov_deg"] == pytest.approx(list(want))
+
+
+def test_speed_builder_rows(tmp_path):
+    raw = {"figure": "speed", **TINY_BASE,
+           "sweep": {"methods": ["exact"], "ranks": [1, 2], "crops": [{"label": "a", "crop": [24, 16]}],
+                     "models": ["ideal"]}}
+    _, rec = _run(raw, tmp_path, "s")
+    rows = rec["rows"]
+    its = [r for r in rows if "iteration" in r]
+    assert len(its) == 2 * 4 and {(r["rank"], r["width"], r["height"]) for r in its} == {(1, 24, 16), (2, 24, 16)}
+    for k in (1, 2):
+        secs = [r["seconds_cumulative"] for r in its if r["rank"] == k]
+        assert secs == sorted(secs) and secs[0] >= 0
+    pareto = [r for r in rows if r.get("pareto")]
+    assert 1 <= len(pareto) <= 2 and rec["extra"]["pareto"][0]["method"] == "exact"
+    rung = [r for r in rows if "model" in r]
+    assert [r["model"] for r in rung] == ["ideal"] and np.isfinite(rung[0]["psnr_db"])
+
+
+def test_tracking_builder_rows(tmp_path):
+    raw = {"figure": "tracking", **TINY_BASE,
+           "sweep": {"k_iterations": [1, 2], "frames": 3, "path_cm": [-2.0, 2.0], "cold_iterations": 4}}
+    _, rec = _run(raw, tmp_path, "t")
+    rows = rec["rows"]
+    assert [r["k"] for r in rows] == [1] * 3 + [2] * 3 + ["cold"] * 3 + ["cold-2"] * 3
+    assert [r["head_x_cm"] for r in rows[:3]] == [-2.0, 0.0, 2.0]
+    assert [r["flicker"] is None for r in rows[:3]] == [True, False, False]
+    assert np.isfinite([r["psnr_db"] for r in rows]).all()
+    assert "Head moves -2 → 2 cm in x (2 cm/frame)" in rec["caption"]
+
+
+def test_panel_builder_rows(tmp_path):
+    raw = {"figure": "panel", "sweep": {"resolution": [32, 18]}}
+    exp = experiment_from_dict(raw, name="pn", quick=True)
+    run_experiment(exp, RunContext(out=tmp_path, progress=False, inline=True))
+    rows = json.loads((tmp_path / "pn.json").read_text())["rows"]
+    assert [r["view"] for r in rows] == ["on-axis", "off-axis", "off-axis corrected"]
+    assert [r["eye_cm"] for r in rows] == ["0,0,75", "35,15,60", "35,15,60"]
+    on, off, cor = rows
+    # the on-axis view is the reference of every column
+    assert on["mean_luminance_rel"] == pytest.approx(1.0) and on["luminance_nonuniformity"] == pytest.approx(0.0)
+    assert on["rms_error_vs_on_axis_after_brightness_match"] < 1e-6
+    # a TN panel seen 35 cm right and 15 cm up is darker and no longer uniform
+    assert off["mean_luminance_rel"] < 0.9 and off["luminance_nonuniformity"] > 0.1
+    assert off["rms_error_vs_on_axis_after_brightness_match"] > 0.01
+    # one fitted correction (a, b in degrees) for every view
+    assert len({(r["correction_a_deg"], r["correction_b_deg"]) for r in rows}) == 1 and on["correction_a_deg"] > 0
+
+
+def test_stability_builder_rows_and_table(tmp_path):
+    raw = {"figure": "stability", **TINY_BASE,
+           "sweep": {"seeds": [0, 1], "cases": [
+               {"label": "baseline"},
+               {"label": "moving", "mode": "sequence", "sequence": {"frames": 3, "k": 1, "cold_iterations": 3}}]}}
+    _, rec = _run(raw, tmp_path, "st")
+    base, seq = rec["rows"]
+    assert base["case"] == "baseline" and base["seeds"] == 2 and base["nonfinite"] is False
+    assert base["seed_spread_db"] >= 0.0 and base["flicker"] is None
+    assert seq["case"] == "moving" and seq["energy_increase"] is None and seq["flicker"] >= 0.0
+    md = (tmp_path / "st.md").read_text().splitlines()
+    assert md[0] == "| case | nonfinite | energy_increase | stall | psnr_db | seed_spread_db | flicker |"
+    assert md[2].startswith("| baseline | no |") and md[3].startswith("| moving | no | – | – |")
+
+
+# ----------------------------------------------------------------------------- --workers
+def _numbers(rows):
+    """The rows without their wall-time columns (those differ run to run)."""
+    return [{k: v for k, v in r.items() if k != "factorize_s"} for r in rows]
+
+
+def test_workers_two_gives_the_rows_of_workers_one(tmp_path):
+    """``figures --workers 2``: cases on two threads of an in-process Dask cluster give exactly the
+    rows of a one-thread run (results/README.md, "Thread safety")."""
+    pytest.importorskip("distributed")
+    raw = {"figure": "rank", **TINY_BASE,
+           "sweep": {"ranks": [1, 2], "configs": [{"label": "a"}, {"label": "b", "viewer": {"head_cm": [8.0, 0.0, 70.0]}}]}}
+    _, one = _run(raw, tmp_path / "w1", "r", inline=False, workers=1)
+    _, two = _run(raw, tmp_path / "w2", "r", inline=False, workers=2)
+    assert len(one["rows"]) == 4 and _numbers(two["rows"]) == _numbers(one["rows"])
+
+
+def test_case_factorizations_hold_the_core_lock(monkeypatch):
+    """Every factorization a case runs holds :data:`lfsim.evaluation.cases.FACTORIZE_LOCK` (the
+    exact core's process-wide state is not safe for two concurrent factorizations)."""
+    import lfsim.factorization
+    from lfsim.evaluation import cases
+
+    real, held = lfsim.factorization.factorize, []
+
+    def spy(*a, **k):
+        held.append(cases.FACTORIZE_LOCK.locked())
+        return real(*a, **k)
+
+    monkeypatch.setattr(lfsim.factorization, "factorize", spy)
+    base = {"kind": "factorize", **TINY_BASE, "viewer": {"head_cm": [0.0, 0.0, 75.0]}}
+    cases.run_case({**base, "warmup": True})
+    cases.run_case({**base, "kind": "rung_cost", "models": ["ideal"]})
+    cases.run_case({**base, "kind": "sequence", "sequence": {"frames": 2, "k": 1, "cold_iterations": 2}})
+    assert held == [True] * 5

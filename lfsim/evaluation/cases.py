@@ -23,12 +23,35 @@ convention) and the perceived brightness, and ``wall_s``.
 from __future__ import annotations
 
 import math
+import threading
 import time
+from dataclasses import replace
 
 import numpy as np
 
+from .config import Conventional, DisplayWindow, Evaluate, Factorize, Scene, Sequence, Stack, Viewer
+
 __all__ = ["run_case", "CASE_KINDS", "clean_scene", "SCENE_KEYS", "case_display", "case_eyes", "case_targets", "head_at_angle",
            "conventional_views_for_fov", "beta_of", "base_case"]
+
+
+# ----------------------------------------------------------------------------- thread safety
+#: Held around every factorization a case runs. ``lfsim figures --workers N`` runs cases on N
+#: threads of one process (Dask ``LocalCluster(processes=False)``), and the exact method's core
+#: keeps process-wide state while it iterates (the stack of active cores its frozen Dr.Jit step
+#: dispatches to, the frozen-function registry, and the garbage collector switched off during a
+#: recording): two factorizations at once on two threads could replay one core's step with the
+#: other's arrays. Targets, the stack simulation and scoring run concurrently; see
+#: results/README.md, "Thread safety".
+FACTORIZE_LOCK = threading.Lock()
+
+
+def _factorize(*args, **kwargs):
+    """:func:`lfsim.factorization.factorize` under :data:`FACTORIZE_LOCK`."""
+    from .. import factorization
+
+    with FACTORIZE_LOCK:
+        return factorization.factorize(*args, **kwargs)
 
 
 # ----------------------------------------------------------------------------- building blocks
@@ -43,7 +66,7 @@ SCENE_KEYS = {
 
 def clean_scene(scene: dict) -> dict:
     """The keys of a ``scene`` table that its source uses."""
-    keep = SCENE_KEYS.get(scene.get("source", "synthetic"), tuple(scene))
+    keep = SCENE_KEYS.get(scene.get("source", Scene.source), tuple(scene))
     return {k: v for k, v in scene.items() if k in keep}
 
 
@@ -61,12 +84,10 @@ def base_case(cfg: dict, *, kind: str = "factorize") -> dict:
 
 def case_display(case: dict):
     """The native-pitch :class:`lfsim.Display` window of a case."""
-    from .config import display_from_config
-
-    return display_from_config(case.get("display", {}))
+    return DisplayWindow.of(case.get("display"), where="case [display]").display()
 
 
-def head_at_angle(angle_deg: float, distance_cm: float = 75.0, vangle_deg: float = 0.0) -> list[float]:
+def head_at_angle(angle_deg: float, distance_cm: float = Viewer.distance_cm, vangle_deg: float = 0.0) -> list[float]:
     """A head centre (cm) on a sphere about the display centre, ``angle_deg`` right of the normal."""
     a, b = math.radians(angle_deg), math.radians(vangle_deg)
     return [distance_cm * math.sin(a) * math.cos(b), distance_cm * math.sin(b),
@@ -84,9 +105,10 @@ def viewer_eyes(viewer: dict) -> np.ndarray:
     """The two eye centres ``(2, 3)`` metres of a ``viewer`` table (head facing the display centre)."""
     from ..geometry import eyes_from_head
 
-    head = np.asarray(viewer.get("head_cm", [0.0, 0.0, viewer.get("distance_cm", 75.0)]), float) / 100.0
+    v = viewer if isinstance(viewer, Viewer) else Viewer.of(viewer, where="[viewer]")
+    head = np.asarray(v.head, float) / 100.0
     yaw = -math.degrees(math.atan2(head[0], head[2]))      # eye line ⟂ to the line of sight
-    return eyes_from_head(head, viewer.get("ipd_cm", 6.5) / 100.0, yaw_deg=yaw)
+    return eyes_from_head(head, v.ipd_cm / 100.0, yaw_deg=yaw)
 
 
 def case_eyes(case: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -99,64 +121,56 @@ def case_eyes(case: dict) -> tuple[np.ndarray, np.ndarray]:
     """
     from ..geometry import cone_points, conventional_eyes
 
-    viewer = case.get("viewer", {})
+    viewer = Viewer.of(case.get("viewer"), where="case [viewer]")
     if case.get("mode", "tracked") == "conventional":
-        conv = case.get("conventional", {})
-        fov = (conv.get("fov_deg", 10.0), conv.get("vfov_deg", 0.0))
-        views = (conv.get("views", 8), conv.get("vviews", 1))
-        eyes = conventional_eyes(fov, views, viewer.get("distance_cm", 75.0) / 100.0)
+        conv = Conventional.of(case.get("conventional"), where="case [conventional]")
+        eyes = conventional_eyes((conv.fov_deg, conv.vfov_deg), (conv.views, conv.vviews), viewer.distance_cm / 100.0)
         ev = eyes
     else:
         eyes2 = viewer_eyes(viewer)
-        n = int(viewer.get("views_per_eye", 1))
+        n = int(viewer.views_per_eye)
         if n > 1:
-            r = viewer.get("cone_radius_cm", 0.35) / 100.0
-            eyes = np.concatenate([cone_points(e, r, n) for e in eyes2])
+            eyes = np.concatenate([cone_points(e, viewer.cone_radius_cm / 100.0, n) for e in eyes2])
         else:
             eyes = eyes2
         ev = eyes2
-    evaluate = case.get("evaluate", {})
-    if "heads_cm" in evaluate:                 # evaluate at other viewers' eyes (e.g. outside the cone)
-        ev = np.concatenate([viewer_eyes({**viewer, "head_cm": h}) for h in evaluate["heads_cm"]])
-    off = np.asarray(evaluate.get("offset_cm", [0.0, 0.0, 0.0]), float) / 100.0
+    evaluate = Evaluate.of(case.get("evaluate"), where="case [evaluate]")
+    if evaluate.heads_cm is not None:          # evaluate at other viewers' eyes (e.g. outside the cone)
+        ev = np.concatenate([viewer_eyes(replace(viewer, head_cm=tuple(h))) for h in evaluate.heads_cm])
+    off = np.asarray(evaluate.offset_cm, float) / 100.0
     return eyes, ev + off[None, :]
 
 
 def case_targets(scene: dict, eyes, display) -> np.ndarray:
     """Target views ``(N, H, W, 3)`` float32 linear of a ``scene`` table for the given eyes."""
-    src = scene.get("source", "synthetic")
-    offset = scene.get("depth_offset_cm", 0.0)
+    sc = Scene.of(scene, where="case [scene]")
+    src = sc.source
+    offset = sc.depth_offset_cm
     if src == "synthetic":
         from ..synthetic import planes_views
 
-        depths = [(d + offset) / 100.0 for d in scene.get("depths_cm", [-3.0, 0.0, 2.0])]
-        return planes_views(eyes, display, depths_m=depths, seed=int(scene.get("seed", 0)),
-                            edges=bool(scene.get("edges", False)))
+        depths = [(d + offset) / 100.0 for d in sc.depths_cm]
+        return planes_views(eyes, display, depths_m=depths, seed=int(sc.seed), edges=bool(sc.edges))
     if src == "constant":
-        value = float(scene.get("value", 0.5))
-        return np.full((len(eyes),) + display.shape + (3,), value, np.float32)
+        return np.full((len(eyes),) + display.shape + (3,), float(sc.value), np.float32)
     if src == "render":
         from .. import render_views
 
         kw = {}
-        if "spp" in scene:
-            kw["spp"] = int(scene["spp"])
-        if "noise_target_db" in scene:
-            kw["noise_target_db"] = float(scene["noise_target_db"])
+        if sc.spp is not None:
+            kw["spp"] = int(sc.spp)
+        if sc.noise_target_db is not None:
+            kw["noise_target_db"] = float(sc.noise_target_db)
+        # the scene parameter only when the experiment sets it (the scene's own default otherwise)
         params = {"depth_offset_m": offset / 100.0} if "depth_offset_cm" in scene else {}
-        return np.asarray(render_views(scene.get("name", "glasses"), eyes, display, params=params, **kw),
-                          dtype=np.float32)
+        return np.asarray(render_views(sc.name, eyes, display, params=params, **kw), dtype=np.float32)
     raise ValueError(f"scene.source: unknown source {src!r} (synthetic, constant, render)")
 
 
 def beta_of(fact: dict, rank: int) -> tuple[float, float]:
-    """(lfsim β, paper β) of a ``factorize`` table: ``beta`` wins over ``beta_paper`` (default 0.5)."""
-    from ..masks import beta_from_paper, beta_to_paper
-
-    if "beta" in fact:
-        return float(fact["beta"]), beta_to_paper(float(fact["beta"]), rank)
-    bp = float(fact.get("beta_paper", 0.5))
-    return beta_from_paper(bp, rank), bp
+    """(lfsim β, paper β) of a ``factorize`` table at ``rank``: ``beta`` wins over ``beta_paper``
+    (defaults: :class:`lfsim.evaluation.config.Factorize`)."""
+    return replace(Factorize.of(fact, where="[factorize]"), rank=int(rank)).betas()
 
 
 def _init_masks(kind: str, rank: int, display, eyes, beta: float):
@@ -185,7 +199,7 @@ def _viewer_compensation(case: dict, model: str, eyes, display):
     """``stack.calibration = "tracked"`` for a tracked case: (ray gain for the factorization, stack
     params that drive the panels with a calibration aimed at the tracked head); docs/physics.md §5.
     A conventional display does not know where its viewer is and keeps the on-axis calibration."""
-    cal = case.get("stack", {}).get("calibration", "on-axis")
+    cal = Stack.of(case.get("stack"), where="case [stack]").calibration
     if cal not in ("on-axis", "tracked"):
         raise ValueError(f"[stack] calibration: {cal!r} is not one of 'on-axis', 'tracked'")
     if cal == "on-axis" or case.get("mode", "tracked") != "tracked" or model in (None, "", "ideal"):
@@ -249,31 +263,30 @@ def _nz(eyes, display) -> int:
 # ----------------------------------------------------------------------------- case kinds
 def factorize_case(case: dict) -> dict:
     """Targets → factorize → perceived views through the stack → PSNR (see module docstring)."""
-    from ..factorization import factorize
     from ..geometry import perceived_fov_deg
 
     display = case_display(case)
     eyes, ev = case_eyes(case)
-    fact = case.get("factorize", {})
-    rank = int(fact.get("rank", 4))
-    beta, beta_paper = beta_of(fact, rank)
-    model = case.get("stack", {}).get("model", "ideal")
+    fact = Factorize.of(case.get("factorize"), where="case [factorize]")
+    rank = int(fact.rank)
+    beta, beta_paper = fact.betas()
+    model = Stack.of(case.get("stack"), where="case [stack]").model
     scene = case.get("scene", {})
     t0 = time.perf_counter()
     targets = case_targets(scene, eyes, display)
     t_target = time.perf_counter() - t0
-    init = _init_masks(fact.get("init"), rank, display, eyes, beta)
+    init = _init_masks(fact.init, rank, display, eyes, beta)
     t_compile = 0.0
     if case.get("warmup"):
         # same shapes, 2 iterations: compiles (and caches) the kernels so the timed run measures iterations only
         t0 = time.perf_counter()
-        factorize(targets, eyes, display, rank=rank, beta=beta, iterations=2, method=fact.get("method", "exact"),
-                  init=init, seed=int(fact.get("seed", 0)))
+        _factorize(targets, eyes, display, rank=rank, beta=beta, iterations=2, method=fact.method,
+                  init=init, seed=int(fact.seed))
         t_compile = time.perf_counter() - t0
     gain, params = _viewer_compensation(case, model, eyes, display)
     t0 = time.perf_counter()
-    res = factorize(targets, eyes, display, rank=rank, beta=beta, iterations=int(fact.get("iterations", 50)),
-                    method=fact.get("method", "exact"), init=init, seed=int(fact.get("seed", 0)), ray_gain=gain)
+    res = _factorize(targets, eyes, display, rank=rank, beta=beta, iterations=int(fact.iterations),
+                    method=fact.method, init=init, seed=int(fact.seed), ray_gain=gain)
     t_fact = time.perf_counter() - t0
     masks = res.masks
     ev_targets = _targets_at(ev, eyes, targets, scene, display)
@@ -313,35 +326,31 @@ def factorize_case(case: dict) -> dict:
 
 def sequence_case(case: dict) -> dict:
     """A head moving along ``path_cm`` (x from, to) over ``frames``; ``k`` warm iterations per frame."""
-    from ..factorization import factorize
-
     display = case_display(case)
-    seq = {"path_cm": [-10.0, 10.0], "frames": 10, "k": 5, **case.get("sequence", {})}
-    fact = case.get("factorize", {})
-    rank = int(fact.get("rank", 4))
-    beta, beta_paper = beta_of(fact, rank)
-    model = case.get("stack", {}).get("model", "ideal")
+    seq = Sequence.of(case.get("sequence"), where="case [sequence]")
+    fact = Factorize.of(case.get("factorize"), where="case [factorize]")
+    rank = int(fact.rank)
+    beta, beta_paper = fact.betas()
+    model = Stack.of(case.get("stack"), where="case [stack]").model
     scene = case.get("scene", {})
-    viewer = dict(case.get("viewer", {}))
-    z = viewer.get("distance_cm", 75.0)
-    xs = np.linspace(seq["path_cm"][0], seq["path_cm"][1], int(seq["frames"]))
-    lag = int(seq.get("latency_frames", 0))
+    viewer = Viewer.of(case.get("viewer"), where="case [viewer]")
+    z = viewer.distance_cm
+    xs = np.linspace(seq.path_cm[0], seq.path_cm[1], int(seq.frames))
+    lag = int(seq.latency_frames)
     psnrs, flicker, secs = [], [], []
     masks = None
     prev_masks = None
     for f, x in enumerate(xs):
-        viewer["head_cm"] = [float(x), 0.0, float(z)]
-        eyes_now = viewer_eyes(viewer)
+        eyes_now = viewer_eyes(replace(viewer, head_cm=(float(x), 0.0, float(z))))
         # with latency the masks are optimised for where the head was ``lag`` frames ago
-        vx = dict(viewer, head_cm=[float(xs[max(0, f - lag)]), 0.0, float(z)])
-        eyes_opt = viewer_eyes(vx)
+        eyes_opt = viewer_eyes(replace(viewer, head_cm=(float(xs[max(0, f - lag)]), 0.0, float(z))))
         targets = case_targets(scene, eyes_opt, display)
-        cold = masks is None or bool(seq.get("cold", False))
-        k = int(seq.get("cold_iterations", 50)) if cold else int(seq["k"])
+        cold = masks is None or bool(seq.cold)
+        k = int(seq.cold_iterations) if cold else int(seq.k)
         t0 = time.perf_counter()
-        res = factorize(targets, eyes_opt, display, rank=rank, beta=beta, iterations=k,
-                        method=fact.get("method", "exact"), init=None if cold else masks,
-                        seed=int(fact.get("seed", 0)), history_psnr=False)
+        res = _factorize(targets, eyes_opt, display, rank=rank, beta=beta, iterations=k,
+                        method=fact.method, init=None if cold else masks,
+                        seed=int(fact.seed), history_psnr=False)
         secs.append(time.perf_counter() - t0)
         prev_masks, masks = masks, res.masks
         target_now = targets if lag == 0 else case_targets(scene, eyes_now, display)
@@ -359,16 +368,14 @@ def sequence_case(case: dict) -> dict:
 
 def rung_cost_case(case: dict) -> dict:
     """Factorize once (ideal model), then time and score each stack model rung at the eyes."""
-    from ..factorization import factorize
-
     display = case_display(case)
     eyes, ev = case_eyes(case)
-    fact = case.get("factorize", {})
-    rank = int(fact.get("rank", 4))
-    beta, beta_paper = beta_of(fact, rank)
+    fact = Factorize.of(case.get("factorize"), where="case [factorize]")
+    rank = int(fact.rank)
+    beta, beta_paper = fact.betas()
     targets = case_targets(case.get("scene", {}), eyes, display)
-    res = factorize(targets, eyes, display, rank=rank, beta=beta, iterations=int(fact.get("iterations", 50)),
-                    method=fact.get("method", "exact"), seed=int(fact.get("seed", 0)))
+    res = _factorize(targets, eyes, display, rank=rank, beta=beta, iterations=int(fact.iterations),
+                    method=fact.method, seed=int(fact.seed))
     rows = []
     for model in case["models"]:
         perceive(res.masks, ev, display, model)              # warm-up (tables, JIT)

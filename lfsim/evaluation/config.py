@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 try:
@@ -55,6 +55,15 @@ __all__ = [
     "validate_config",
     "deep_merge",
     "display_from_config",
+    "Section",
+    "Scene",
+    "DisplayWindow",
+    "Viewer",
+    "Factorize",
+    "Stack",
+    "Conventional",
+    "Evaluate",
+    "Sequence",
 ]
 
 #: Where the experiment configs live: ``lfsim/evaluation/experiments/``, shipped as package data.
@@ -310,6 +319,17 @@ def _check_names(cfg: dict, source: str) -> None:
                 raise ValueError(f"{source}: {where}: unknown factorization method {m!r} (known: {', '.join(sorted(METHODS))})")
 
 
+def _check_family_sweep(cfg: dict, source: str) -> None:
+    """The ``[sweep]`` keys must be ones the figure family uses (its ``Sweep`` dataclass); an
+    unknown family is left to :func:`lfsim.evaluation.figures.run_experiment`."""
+    from .families import FAMILIES
+
+    fam = FAMILIES.get(cfg["figure"])
+    if fam is None:
+        return
+    fam.Sweep.of(cfg.get("sweep"), where=f"{source}: [sweep] (used by figure family {cfg['figure']!r})")
+
+
 def deep_merge(base: dict, over: dict) -> dict:
     """``base`` with ``over`` merged in recursively (tables merge, everything else replaces)."""
     out = copy.deepcopy(base)
@@ -319,6 +339,184 @@ def deep_merge(base: dict, over: dict) -> dict:
         else:
             out[k] = copy.deepcopy(v)
     return out
+
+
+# ----------------------------------------------------------------------------- typed sections
+# The defaults of every experiment/case table live here, once: the case functions
+# (lfsim.evaluation.cases) and the figure families (lfsim.evaluation.families) read a table
+# through these classes instead of ``table.get(key, default)``. The case dicts that key the sweep
+# store keep only the keys an experiment sets (so stored results stay valid); the defaults
+# below fill in the rest when a case runs.
+def _frozen(v):
+    """Lists (also nested) as tuples, so that a section is immutable and hashable."""
+    if isinstance(v, list):
+        return tuple(_frozen(x) for x in v)
+    return v
+
+
+@dataclass(frozen=True)
+class Section:
+    """Base of the typed experiment tables: ``Cls.of(table)`` fills in the defaults."""
+
+    @classmethod
+    def of(cls, table: dict | None = None, *, where: str = ""):
+        """The typed view of a config/case table (``None`` or ``{}``: all defaults).
+
+        Raises
+        ------
+        ValueError
+            A key the section does not have (message names ``where`` and the known keys).
+        """
+        table = dict(table or {})
+        names = [f.name for f in fields(cls)]
+        unknown = sorted(set(table) - set(names))
+        if unknown:
+            raise ValueError(f"{where or cls.__name__}: unknown key {unknown[0]!r} (known: {', '.join(sorted(names))})")
+        return cls(**{k: _frozen(v) for k, v in table.items()})
+
+
+@dataclass(frozen=True)
+class Scene(Section):
+    """``[scene]``: where the target views come from.
+
+    Attributes
+    ----------
+    source : {"synthetic", "constant", "render"}
+    name : str
+        Mitsuba scene (``source = "render"``).
+    depths_cm : tuple of float
+        Analytic planes' depths (cm, + behind the display centre; ``source = "synthetic"``).
+    depth_offset_cm : float
+        Shift of the whole scene in depth (cm).
+    center_cm : float
+        Depth (cm) of the scene centre when ``depth_offset_cm`` is 0 (the Fig. 7 axis).
+    value : float
+        Constant target value (``source = "constant"``).
+    edges, seed, spp, noise_target_db
+        Synthetic texture options and render settings (``None``: the renderer's default).
+    """
+
+    source: str = "synthetic"
+    name: str = "glasses"
+    depths_cm: tuple = (-3.0, 0.0, 2.0)
+    depth_offset_cm: float = 0.0
+    center_cm: float = 0.0
+    value: float = 0.5
+    edges: bool = False
+    seed: int = 0
+    spp: int | None = None
+    noise_target_db: float | None = None
+
+    def describe(self) -> str:
+        """The targets in words (for captions)."""
+        if self.source == "render":
+            return f"rendered scene '{self.name}'"
+        if self.source == "synthetic":
+            return f"analytic textured planes at {list(self.depths_cm)} cm"
+        return f"constant target {self.value}"
+
+
+@dataclass(frozen=True)
+class DisplayWindow(Section):
+    """``[display]``: a native-pitch window ``crop = (W, H)`` px of the prototype (``None``: whole panel),
+    at ``offset = (col, row)`` px (``None``: centred)."""
+
+    base: str = "prototype"
+    crop: tuple | None = None
+    offset: tuple | None = None
+
+    def display(self):
+        """The :class:`lfsim.Display` of this window."""
+        from ..geometry import Display
+
+        disp = Display.prototype()
+        if self.crop is not None:
+            disp = disp.crop(int(self.crop[0]), int(self.crop[1]),
+                             offset=tuple(self.offset) if self.offset is not None else None)
+        return disp
+
+
+@dataclass(frozen=True)
+class Viewer(Section):
+    """``[viewer]``: head centre ``head_cm`` (cm; ``None``: on the normal at ``distance_cm``), IPD
+    (cm), and ``views_per_eye`` constrained points on a cone of ``cone_radius_cm`` around each eye."""
+
+    distance_cm: float = 75.0
+    ipd_cm: float = 6.5
+    head_cm: tuple | None = None
+    views_per_eye: int = 1
+    cone_radius_cm: float = 0.35
+
+    @property
+    def head(self) -> tuple:
+        """Head centre (cm)."""
+        return tuple(self.head_cm) if self.head_cm is not None else (0.0, 0.0, float(self.distance_cm))
+
+
+@dataclass(frozen=True)
+class Factorize(Section):
+    """``[factorize]``: method, iterations, rank T, brightness β (``beta`` wins over ``beta_paper``,
+    the paper's sum convention; lfsim β = β_paper / T), seed and initial masks (``None``: random)."""
+
+    method: str = "exact"
+    iterations: int = 50
+    rank: int = 4
+    beta_paper: float = 0.5
+    beta: float | None = None
+    seed: int = 0
+    init: str | None = None
+
+    def betas(self) -> tuple[float, float]:
+        """(lfsim β, paper β) at this rank."""
+        from ..masks import beta_from_paper, beta_to_paper
+
+        if self.beta is not None:
+            return float(self.beta), beta_to_paper(float(self.beta), int(self.rank))
+        return beta_from_paper(float(self.beta_paper), int(self.rank)), float(self.beta_paper)
+
+
+@dataclass(frozen=True)
+class Stack(Section):
+    """``[stack]``: the stack model rung that renders the perceived views, and the panel calibration
+    (``"tracked"``: aimed at the tracked head, docs/physics.md §5)."""
+
+    model: str = "ideal"
+    calibration: str = "on-axis"
+
+
+@dataclass(frozen=True)
+class Conventional(Section):
+    """``[conventional]``: the view grid of a conventional (untracked) display: horizontal ×
+    vertical FOV (deg) and views. Figure families that show a conventional display give their own
+    defaults (``Conventional.of(exp.section("conventional") or FAMILY_DEFAULT)``)."""
+
+    fov_deg: float = 10.0
+    vfov_deg: float = 0.0
+    views: int = 8
+    vviews: int = 1
+
+
+@dataclass(frozen=True)
+class Evaluate(Section):
+    """``[evaluate]``: evaluation eyes shifted by ``offset_cm`` (tracking error), or the eyes of the
+    heads ``heads_cm`` (cm) instead of the constrained ones."""
+
+    offset_cm: tuple = (0.0, 0.0, 0.0)
+    heads_cm: tuple | None = None
+
+
+@dataclass(frozen=True)
+class Sequence(Section):
+    """``[sequence]``: a head moving along x from ``path_cm[0]`` to ``path_cm[1]`` (cm) over
+    ``frames``; ``cold_iterations`` on frame 0 (every frame if ``cold``), then ``k`` warm-started
+    iterations per frame; masks optimised ``latency_frames`` behind the head."""
+
+    path_cm: tuple = (-10.0, 10.0)
+    frames: int = 10
+    k: int = 5
+    cold_iterations: int = 50
+    latency_frames: int = 0
+    cold: bool = False
 
 
 @dataclass
@@ -348,6 +546,35 @@ class Experiment:
     def section(self, name: str) -> dict:
         """A config table (empty dict when absent)."""
         return dict(self.config.get(name, {}))
+
+    # typed views of the tables (defaults from the Section classes)
+    @property
+    def scene(self) -> Scene:
+        return Scene.of(self.config.get("scene"))
+
+    @property
+    def display(self) -> DisplayWindow:
+        return DisplayWindow.of(self.config.get("display"))
+
+    @property
+    def viewer(self) -> Viewer:
+        return Viewer.of(self.config.get("viewer"))
+
+    @property
+    def factorize(self) -> Factorize:
+        return Factorize.of(self.config.get("factorize"))
+
+    @property
+    def stack(self) -> Stack:
+        return Stack.of(self.config.get("stack"))
+
+    @property
+    def title(self) -> str | None:
+        return self.config.get("title")
+
+    @property
+    def caption(self) -> str:
+        return self.config.get("caption", "")
 
 
 def load_experiment(path, *, quick: bool = False) -> Experiment:
@@ -390,6 +617,8 @@ def experiment_from_dict(raw: dict, *, name: str, source: str = "experiment", qu
     validate_config(base, source=source)
     merged = deep_merge(base, overrides)
     validate_config(merged, source=f"{source} (with [quick])")
+    _check_family_sweep(base, source)
+    _check_family_sweep(merged, f"{source} (with [quick])")
     return Experiment(name=name, path=path, config=merged if quick else base, quick=quick, raw=raw)
 
 
@@ -433,10 +662,4 @@ def find_experiments(names=None) -> list[Path]:
 
 def display_from_config(section: dict):
     """The :class:`lfsim.Display` of a ``[display]`` table: a native-pitch crop of the prototype."""
-    from ..geometry import Display
-
-    disp = Display.prototype()
-    crop = section.get("crop")
-    if crop is not None:
-        disp = disp.crop(int(crop[0]), int(crop[1]), offset=tuple(section["offset"]) if "offset" in section else None)
-    return disp
+    return DisplayWindow.of(section, where="[display]").display()

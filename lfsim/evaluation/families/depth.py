@@ -1,0 +1,94 @@
+"""Paper Fig. 7: PSNR vs. scene depth, tracked vs. conventional, for several ranks, with perceived
+views at a few depths (``figure = "depth"``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..cases import base_case, conventional_views_for_fov
+from ..config import Conventional, Experiment, Scene, Section
+from ._common import brightness_note, caption as std_caption, sweep_of, with_sections
+
+#: The conventional display when the experiment has no ``[conventional]`` table: 10°, the views
+#: the paper's rule gives there.
+DEFAULT_CONVENTIONAL = {"fov_deg": 10.0, "views": conventional_views_for_fov(10.0)}
+
+MODES = ("tracked", "conventional")
+
+
+@dataclass(frozen=True)
+class Sweep(Section):
+    """``[sweep]``: scene-centre depths (cm), ranks, and the depths/rank whose perceived views are shown
+    (``show_depths_cm`` default: first, 0 and last depth)."""
+
+    depth_offsets_cm: tuple = (-75, -50, -25, 0, 25, 50)
+    ranks: tuple = (1, 2, 4, 6, 8)
+    show_depths_cm: tuple | None = None
+    show_rank: int = 4
+
+    @property
+    def show(self) -> tuple:
+        d = self.depth_offsets_cm
+        return self.show_depths_cm if self.show_depths_cm is not None else (d[0], 0.0, d[-1])
+
+
+def _conventional_table(exp: Experiment) -> dict:
+    """The ``[conventional]`` table, keys it does not set from :data:`DEFAULT_CONVENTIONAL`."""
+    return {**DEFAULT_CONVENTIONAL, **exp.section("conventional")}
+
+
+def _center(exp: Experiment) -> float:
+    # the sweep axis is the scene centre's z (the paper's measure); the scene parameter moves the
+    # scene, whose centre sits at scene.center_cm when the parameter is 0
+    return float(Scene.of(base_case(exp.config).get("scene")).center_cm)
+
+
+def _index(exp: Experiment) -> list[tuple[str, int, float]]:
+    sw = sweep_of(Sweep, exp)
+    return [(mode, r, d) for mode in MODES for r in sw.ranks for d in sw.depth_offsets_cm]
+
+
+def cases(exp: Experiment) -> list[dict]:
+    """Mode-major, then rank, then depth; the shown views keep their perceived images."""
+    sw = sweep_of(Sweep, exp)
+    base = base_case(exp.config)
+    center0 = _center(exp)
+    out = []
+    for mode, r, d in _index(exp):
+        c = with_sections(base, mode=mode, factorize={"rank": int(r)}, scene={"depth_offset_cm": float(d) - center0})
+        if mode == "conventional":
+            c["conventional"] = _conventional_table(exp)
+        if r == sw.show_rank and any(abs(d - s) < 1e-9 for s in sw.show):
+            c["keep"] = ["perceived"]
+        out.append(c)
+    return out
+
+
+def rows(exp: Experiment, results: list[dict]) -> list[dict]:
+    center0 = _center(exp)
+    return [{"mode": mode, "rank": r, "depth_offset_cm": d, "scene_param_offset_cm": d - center0,
+             "psnr_db": x["psnr_db"], "beta": x["beta"], "beta_paper": x["beta_paper"], "views": x["views"]}
+            for (mode, r, d), x in zip(_index(exp), results)]
+
+
+def plot(exp: Experiment, rows: list[dict], results: list[dict]):
+    from ...plotting.psnr import plot_psnr_vs_depth
+
+    series, images = {}, {}
+    for (mode, r, d), x in zip(_index(exp), results):
+        series.setdefault((mode, r), []).append(x["psnr_db"])
+        if "arrays" in x:
+            # the view nearest the centre: tracked left eye / conventional middle view
+            k = 0 if mode == "tracked" else x["arrays"]["perceived"].shape[0] // 2
+            images[(mode, d)] = x["arrays"]["perceived"][k] / x["beta"]
+    fig, _ = plot_psnr_vs_depth(list(sweep_of(Sweep, exp).depth_offsets_cm), series, images=images,
+                                title=exp.title or "PSNR vs. scene depth")
+    return fig
+
+
+def caption(exp: Experiment, rows: list[dict], results: list[dict]) -> str:
+    conv = Conventional.of(_conventional_table(exp))
+    extra = (f"Depth offset = z of the scene centre (scene centre {_center(exp):+g} cm at parameter 0). "
+             f"Conventional: {conv.views} views over {conv.fov_deg}°; tracked: 2 eyes. "
+             f"Images: perceived views (÷β) at rank {sweep_of(Sweep, exp).show_rank}. {brightness_note(results)}")
+    return std_caption(exp, extra)
