@@ -20,7 +20,9 @@ def add_parser(subparsers):
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="Dask scheduler address (tcp://host:8786); default: an in-process LocalCluster")
-    p.add_argument("--workers", type=int, default=1, help="threads of the in-process cluster (default 1)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="threads of the in-process cluster (default 1); cases overlap, their factorizations take turns "
+                        "(results/README.md, thread safety)")
     p.add_argument("--inline", action="store_true", help="run cases in this process without Dask (debugging)")
     p.add_argument("--list", action="store_true", help="list the experiments and exit")
     p.add_argument("--keep-going", action="store_true", help="continue with the next experiment when one fails")
@@ -38,7 +40,7 @@ def run(args) -> int:
     if args.list:
         for p in paths:
             exp = load_experiment(p)
-            print(f"{p.stem:12s} figure={exp.figure:10s} {exp.config.get('title', '')}")
+            print(f"{p.stem:12s} figure={exp.figure:10s} {exp.title or ''}")
         return 0
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")

@@ -1,9 +1,11 @@
 """Experiments as data, resumable Dask sweeps, and the figure families of ``lfsim figures``.
 
-* :mod:`.config` — load/validate the TOML experiment files in ``experiments/`` (``[quick]`` overrides);
+* :mod:`.config` — load/validate the TOML experiment files in ``experiments/`` (``[quick]`` overrides)
+  and their typed sections (frozen dataclasses holding every default once);
 * :mod:`.sweep` — :func:`run_sweep` on ``dask.distributed`` with a per-case result store;
 * :mod:`.cases` — case functions (factorize / tracked sequence / stack-rung cost) run by workers;
-* :mod:`.figures` — figure families (config → cases → sweep → figure + CSV + JSON).
+* :mod:`.families` — one module per figure family: ``cases()``, ``rows()``, ``plot()``, ``caption()``;
+* :mod:`.figures` — the one run/write path (config → cases → sweep → figure + CSV + JSON).
 """
 
 from .config import Experiment, find_experiments, load_experiment, validate_config

@@ -30,7 +30,12 @@ Example (``lfsim/evaluation/experiments/fig6a.toml``)::
     factorize.iterations = 30
 
 Every key is checked against :data:`SCHEMA`: an unknown key, a wrong type or an out-of-range
-value raises ``ValueError`` naming the file, the table and the key. Non-SI keys carry a unit
+value raises ``ValueError`` naming the file, the table and the key; the ``[sweep]`` keys must
+also be ones the figure family uses (its ``Sweep`` dataclass in
+:mod:`lfsim.evaluation.families`). The tables are read through frozen dataclasses
+(:class:`Scene`, :class:`DisplayWindow`, :class:`Viewer`, :class:`Factorize`, :class:`Stack`,
+:class:`Conventional`, :class:`Evaluate`, :class:`Sequence`; ``exp.factorize.rank`` etc.) that
+hold every default once. Non-SI keys carry a unit
 suffix (``_cm``, ``_deg``, ``_ms``); :func:`display_from_config` and friends convert to metres.
 """
 

@@ -54,7 +54,7 @@ def _methods(exp: Experiment) -> list[str]:
 def _index(exp: Experiment) -> list[tuple[str, int, tuple]]:
     """(method, rank, crop) of each timed case, in case order."""
     sw = sweep_of(Sweep, exp)
-    crops = sw.crops or ({"label": "", "crop": exp.section("display").get("crop", DEFAULT_CROP)},)
+    crops = sw.crops or ({"label": "", "crop": exp.display.crop or DEFAULT_CROP},)
     return [(m, r, tuple(cr["crop"])) for m in _methods(exp) for r in sw.ranks for cr in crops]
 
 
