@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 from lfsim import LfsimWarning
-from lfsim.evaluation.sweep import CaseStore, SweepError, case_key, json_clean, json_restore, run_sweep
+from lfsim._files import json_restore
+from lfsim._files import json_safe as json_clean
+from lfsim.evaluation.sweep import CaseStore, SweepError, case_key, run_sweep
 
 
 def _square(case):

@@ -234,5 +234,5 @@ def replay(recording_dir, *, source=None, truth=None, simulator="ideal", rate_hz
         notes.append(f"{missing_masks} frame(s) used an earlier update's masks (masks_every > 1)")
     report = ReplayReport(times, psnr, flick, bright, err, uidx, truth_kind, sim_name, notes)
     if out is not None:
-        atomic_write_json(out, report.to_dict())
+        atomic_write_json(out, report.to_dict(), allow_nonfinite=True)
     return report

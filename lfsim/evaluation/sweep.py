@@ -26,7 +26,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
-import math
 import re
 import time
 import traceback
@@ -37,9 +36,9 @@ import numpy as np
 from .._console import progress as _progress
 from .._console import warn
 from .._extras import require
-from .._files import atomic_path, atomic_write_json, remove_stale_temps
+from .._files import atomic_path, atomic_write_json, json_restore, json_safe, remove_stale_temps
 
-__all__ = ["case_key", "CaseStore", "run_sweep", "SweepError", "CASE_SCHEMA_VERSION", "json_clean",
+__all__ = ["case_key", "CaseStore", "run_sweep", "SweepError", "CASE_SCHEMA_VERSION",
            "record_checksum"]
 
 #: Bump when the meaning of a case dict or of its result changes: old stored results stop matching.
@@ -54,43 +53,6 @@ def case_key(case: dict) -> str:
     """Hex key (16 digits) of a case: SHA-256 of its canonical JSON and the schema version."""
     payload = _canonical({"v": CASE_SCHEMA_VERSION, "case": case})
     return hashlib.sha256(payload.encode("utf-8")).hexdigest()[:16]
-
-
-def json_clean(obj):
-    """Make a result JSON-safe: numpy scalars/arrays → Python, NaN/±Inf → None-tagged strings.
-
-    Non-finite floats become the strings ``"nan"``, ``"inf"``, ``"-inf"`` (strict JSON has no
-    NaN); :func:`json_restore` turns them back into floats.
-    """
-    if isinstance(obj, dict):
-        return {str(k): json_clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return json_clean(obj.tolist())
-    if isinstance(obj, (np.bool_,)):
-        return bool(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        if math.isnan(f):
-            return "nan"
-        if math.isinf(f):
-            return "inf" if f > 0 else "-inf"
-        return f
-    return obj
-
-
-def json_restore(obj):
-    """Inverse of :func:`json_clean` for the non-finite markers."""
-    if isinstance(obj, dict):
-        return {k: json_restore(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [json_restore(v) for v in obj]
-    if obj in ("nan", "inf", "-inf"):
-        return float(obj)
-    return obj
 
 
 class SweepError(RuntimeError):
@@ -195,7 +157,7 @@ class CaseStore:
             return None
         if rec["sha256"] != record_checksum(rec):
             raise _Damaged("checksum mismatch: the record was modified")
-        if rec.get("key") != key or rec.get("case") != json_clean(case):
+        if rec.get("key") != key or rec.get("case") != json_safe(case):
             raise _Damaged("it is the record of another case")
         result = json_restore(rec.get("result"))
         if not isinstance(result, dict):
@@ -223,8 +185,8 @@ class CaseStore:
                 with open(tmp, "wb") as fh:
                     np.savez_compressed(fh, **{k: np.asarray(v) for k, v in arrays.items()})
                 arrays_sha256 = _sha256_file(tmp)
-        rec = {"key": key, "case": json_clean(case), "result": json_clean(result),
-               "arrays": sorted(arrays), "arrays_sha256": arrays_sha256, "seconds": json_clean(seconds),
+        rec = {"key": key, "case": json_safe(case), "result": json_safe(result),
+               "arrays": sorted(arrays), "arrays_sha256": arrays_sha256, "seconds": json_safe(seconds),
                "finished": time.strftime("%Y-%m-%d %H:%M:%S")}
         rec = json.loads(json.dumps(rec, allow_nan=False))   # the checksum is of what a reader parses
         rec["sha256"] = record_checksum(rec)
