@@ -51,6 +51,18 @@ def test_fov_builder_columns(fov_rows):
     assert np.isfinite([r["tracked_psnr_db"] for r in rows]).all()
 
 
+def test_fov_builder_conventional_falls_tracked_flat(fov_rows):
+    """Paper Fig. 6(b)'s trend on the tiny case (the full check is slow-only, test_figures_quick):
+    widening the conventional FOV from 5° to 40° costs it more than 5 dB, while the tracked
+    display, whose two eyes only move to FOV/2, stays within 3 dB. Physics bounds of this case
+    (measured: conventional 35.3 → 27.0 dB, tracked 38.6 → 38.8 dB), not precision tolerances."""
+    rows = sorted(fov_rows, key=lambda r: r["fov_deg"])
+    conv = [r["conventional_psnr_db"] for r in rows]
+    tr = [r["tracked_psnr_db"] for r in rows]
+    assert conv[0] - conv[-1] > 5.0, conv
+    assert abs(tr[-1] - tr[0]) < 3.0, tr
+
+
 # ----------------------------------------------------------------------------- the other families
 TINY_BASE = {
     "scene": {"source": "synthetic", "depths_cm": [-3.0, 0.0, 2.0], "seed": 1},
@@ -88,6 +100,48 @@ def test_depth_builder_rows(tmp_path):
     kept = [c for c in depth.cases(exp) if "keep" in c]
     assert [(c["mode"], c["factorize"]["rank"], c["scene"]["depth_offset_cm"]) for c in kept] == [
         ("tracked", 2, 0.0), ("conventional", 2, 0.0)]
+
+
+def test_depth_builder_trends(tmp_path):
+    """Paper Fig. 7's trends on a tiny case (the full check is slow-only, test_figures_quick):
+    tracked rank 4 stays above 30 dB from 50 cm behind to 25 cm in front of the display, the
+    tracked display beats the conventional one by > 1 dB at every depth and rank (least: 2.3 dB,
+    rank 1 at 0 cm), rank 4 beats rank 1, and
+    each curve peaks with the scene at the display (0 cm) and is > 2 dB lower 50 cm behind it.
+    The dB margins are physics bounds of this case (measured: tracked rank 4 39.5 / 44.6 / 43.9 dB,
+    conventional rank 4 29.2 / 38.8 / 31.3 dB), not precision tolerances."""
+    raw = {"figure": "depth", **TINY_BASE, "factorize": {"iterations": 12, "beta_paper": 0.5},
+           "conventional": {"fov_deg": 10.0, "views": 3},
+           "sweep": {"depth_offsets_cm": [-50.0, 0.0, 25.0], "ranks": [1, 4], "show_depths_cm": [], "show_rank": 4}}
+    _, rec = _run(raw, tmp_path, "dt")
+    p = {(r["mode"], r["rank"], r["depth_offset_cm"]): r["psnr_db"] for r in rec["rows"]}
+    depths = (-50.0, 0.0, 25.0)
+    assert min(p["tracked", 4, d] for d in depths) > 30.0, p
+    for d in depths:
+        for k in (1, 4):
+            assert p["tracked", k, d] > p["conventional", k, d] + 1.0, (d, k, p)
+        for m in ("tracked", "conventional"):
+            assert p[m, 4, d] > p[m, 1, d] + 1.0, (m, d, p)
+    for m in ("tracked", "conventional"):
+        for k in (1, 4):
+            curve = [p[m, k, d] for d in depths]
+            assert max(curve) == curve[1] and curve[1] - curve[0] > 2.0, (m, k, curve)
+
+
+def test_rank_builder_psnr_rises_with_rank_with_diminishing_returns(tmp_path):
+    """Paper Fig. 6(a)'s trend on a tiny case (the full check is slow-only, test_figures_quick):
+    tracked PSNR rises with the rank, rank 4 is > 5 dB above rank 1, and the gain per added rank
+    shrinks. Physics bounds of this case (measured: 41.8 / 45.4 / 50.3 dB at ranks 1 / 2 / 4)."""
+    raw = {"figure": "rank", **TINY_BASE, "factorize": {"iterations": 20, "beta_paper": 0.5},
+           "sweep": {"ranks": [1, 2, 4]}}
+    _, rec = _run(raw, tmp_path, "rt")
+    rows = sorted(rec["rows"], key=lambda r: r["rank"])
+    assert [r["rank"] for r in rows] == [1, 2, 4]
+    p = np.array([r["psnr_db"] for r in rows])
+    assert np.all(np.diff(p) > 0.5), p
+    assert p[-1] > p[0] + 5.0, p
+    per_rank = np.diff(p) / np.diff([1, 2, 4])
+    assert per_rank[-1] < per_rank[0], p
 
 
 def test_patterns_builder_rows(tmp_path):
