@@ -14,6 +14,7 @@ from lfsim.factorization import factorize
 from lfsim.factorization.reference import reconstruct_reference
 from lfsim.masks import Masks
 from lfsim.synthetic import planes_views
+from tolerances import tol
 
 H, W, T, K = 24, 40, 2, 4
 
@@ -44,7 +45,7 @@ def setup(tmp_path_factory):
 def test_factorize_writes_masks_with_metadata(setup):
     m = lfsim.load_masks(setup["out"])
     assert m.rank == T and m.front.shape == (T, H, W, 3) and m.iterations == K
-    assert m.beta == pytest.approx(0.4 / T, rel=1e-12)                  # --beta-paper: β = B / T
+    assert m.beta == pytest.approx(0.4 / T, rel=tol.exact64)                  # --beta-paper: β = B / T
     assert m.method == "exact" and m.display == setup["display"]
     assert np.array_equal(m.eyes, setup["eyes"])
     assert m.extra["seed"] == 7 and m.extra["paper_beta"] is True and m.extra["beta_argument"] == 0.4
@@ -82,14 +83,14 @@ def test_metrics_json(setup):
     mask = lfsim.tracked_weights(setup["eyes"], setup["display"]).masks
     for i in range(2):
         ref = _psnr_ref(rec[i], setup["views"][i], m.beta, mask[i])
-        assert met["psnr_per_view_db"][i] == pytest.approx(ref, abs=1e-3)
-    assert met["psnr_db"] == pytest.approx(_psnr_ref(rec, setup["views"], m.beta, mask), abs=1e-3)
+        assert met["psnr_per_view_db"][i] == pytest.approx(ref, abs=tol.db_f32)
+    assert met["psnr_db"] == pytest.approx(_psnr_ref(rec, setup["views"], m.beta, mask), abs=tol.db_f32)
     assert met["constrained_rays_per_view"] == [int(mask[i].sum()) for i in range(2)]
     # the overall PSNR pools the MSE: it lies between the per-view values
     lo, hi = sorted(met["psnr_per_view_db"])
     assert lo - 1e-9 <= met["psnr_db"] <= hi + 1e-9
     # the last history entry's PSNR is the PSNR of the final masks
-    assert met["history"][-1]["psnr_db"] == pytest.approx(met["psnr_db"], abs=1e-2)
+    assert met["history"][-1]["psnr_db"] == pytest.approx(met["psnr_db"], abs=tol.db_history)
 
 
 def test_progress_bar_and_summary(setup, capsys):
@@ -122,8 +123,8 @@ def test_evaluate_matches_factorize_metrics(setup, capsys, tmp_path):
     assert "overall PSNR" in out and out.count("\n") >= 3
     ev = json.loads(js.read_text())
     assert ev["command"] == "evaluate" and ev["masks_file"] == str(setup["out"])
-    assert ev["psnr_db"] == pytest.approx(setup["metrics"]["psnr_db"], abs=1e-9)
-    assert ev["psnr_per_view_db"] == pytest.approx(setup["metrics"]["psnr_per_view_db"], abs=1e-9)
+    assert ev["psnr_db"] == pytest.approx(setup["metrics"]["psnr_db"], abs=tol.db_same)
+    assert ev["psnr_per_view_db"] == pytest.approx(setup["metrics"]["psnr_per_view_db"], abs=tol.db_same)
     assert f"{ev['psnr_db']:.2f}" in out
 
 
@@ -138,7 +139,7 @@ def test_evaluate_at_other_eyes(setup, tmp_path):
     rec = reconstruct_reference(m.front, m.rear, eyes2, setup["display"])
     mask = lfsim.tracked_weights(eyes2, setup["display"]).masks
     ev = json.loads(js.read_text())
-    assert ev["psnr_db"] == pytest.approx(_psnr_ref(rec, views2, m.beta, mask), abs=1e-3)
+    assert ev["psnr_db"] == pytest.approx(_psnr_ref(rec, views2, m.beta, mask), abs=tol.db_f32)
     assert ev["eyes_m"] == eyes2.tolist()
 
 

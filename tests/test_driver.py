@@ -15,6 +15,7 @@ from lfsim.driver import (DriverWarning, DriveSet, Player, VirtualClock, alignme
 from lfsim.driver.gl import egl_available
 from lfsim.geometry import Display, eyes_from_head
 from lfsim.masks import Masks
+from tolerances import tol
 
 _EGL, _WHY = egl_available()
 needs_gl = pytest.mark.skipif(not _EGL, reason=f"no headless EGL OpenGL context: {_WHY}")
@@ -136,7 +137,7 @@ def test_scheduler_timing_stats_with_virtual_clock():
     assert be.shown == [(ds.serial, t % 2) for t in range(10)]
     st = p.stats.to_dict()
     assert st["presented"] == 10 and st["missed"] == 0 and st["cycles"] == 5
-    assert st["jitter_max_s"] == pytest.approx(0, abs=1e-12) and st["achieved_hz"] == pytest.approx(100)
+    assert st["jitter_max_s"] == pytest.approx(0, abs=tol.exact64) and st["achieved_hz"] == pytest.approx(100)
     # frames that take 1.7 periods to render: every frame misses its deadline (and the schedule re-anchors)
     slow = Player(_RecordingBackend((8, 4)), fps=100.0, clock=VirtualClock(0.0, frame_cost_s=0.017))
     slow.submit(ds)
@@ -255,7 +256,7 @@ def test_readback_through_calibration_gives_the_same_perceived_views(disp, headl
     r_shown = reconstruct(shown, eyes)
     # exactly the views of the quantised mask file ...
     quant = m.copy(front=cal.transmittance(ds.front), rear=cal.transmittance(ds.rear))
-    np.testing.assert_allclose(r_shown, reconstruct(quant, eyes), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(r_shown, reconstruct(quant, eyes), rtol=0, atol=tol.f32_abs)
     # ... and the mask file itself up to the drive quantisation (|ΔF| + |ΔG| ≤ one response step)
     step = float(np.max(np.diff(cal.response)))
     err = np.abs(r_shown - reconstruct(m, eyes))

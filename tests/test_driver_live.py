@@ -23,6 +23,7 @@ from lfsim.live_sources import PlanesSource, ViewsLookup
 from lfsim.masks import Masks
 from lfsim.tracking import (HeadPath, OpentrackUDP, SimulatedTracker, TrackerCalibration, TrackerWarning,
                             ViewConePolicy, encode_packet)
+from tolerances import tol
 
 
 def ref_factorize(views, eyes, display, *, rank, beta, iterations, method="exact", init=None, seed=0):
@@ -258,7 +259,7 @@ def test_threaded_live_loop_with_udp_tracker(disp):
     assert enough(), summary                              # stopped by the condition, not the 120 s bound
     shown = [u for u in loop.updates if u.first_photon_s is not None]
     last = shown[-1]
-    np.testing.assert_allclose(np.asarray(last.eyes_m)[:, 2], 0.75, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(last.eyes_m)[:, 2], 0.75, atol=tol.exact64)
     assert abs(np.mean(np.asarray(last.eyes_m)[:, 0])) <= 0.02 + 1e-12
     assert all(u.latency_s > 0 and u.parts()["tracker_s"] == 0 for u in shown)
 

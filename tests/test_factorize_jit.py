@@ -17,9 +17,10 @@ from lfsim.factorization._common import prepare
 from lfsim.factorization.exact import FROZEN_STEPS, ExactCore, FrozenSteps
 from lfsim.factorization.reference import reference_factorize
 from lfsim.synthetic import planes_views
+from tolerances import tol
 
-RTOL_E = 2e-5     # per-iteration energy, float32 core vs float64 reference (as in test_factorize)
-ATOL_M = 2e-5     # masks
+RTOL_E = tol.iter32_energy_rel     # per-iteration energy, float32 core vs float64 reference (as in test_factorize)
+ATOL_M = tol.iter32_mask_abs     # masks
 
 
 def _check_against_reference(views, eyes, display, *, rank, beta, iterations, front0, rear0, history,
@@ -31,8 +32,8 @@ def _check_against_reference(views, eyes, display, *, rank, beta, iterations, fr
     assert len(history) == len(hist) == iterations
     for a, b in zip(history, hist):
         assert a["energy"] == pytest.approx(b["energy"], rel=RTOL_E)
-    np.testing.assert_allclose(front, F, atol=ATOL_M, rtol=1e-4)
-    np.testing.assert_allclose(rear, G, atol=ATOL_M, rtol=1e-4)
+    np.testing.assert_allclose(front, F, atol=ATOL_M, rtol=tol.iter32_mask_rel)
+    np.testing.assert_allclose(rear, G, atol=ATOL_M, rtol=tol.iter32_mask_rel)
 
 
 @pytest.fixture(autouse=True)

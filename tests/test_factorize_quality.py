@@ -5,6 +5,7 @@ import numpy as np
 import lfsim
 from lfsim.factorization import factorize, reconstruct
 from lfsim.synthetic import planes_views
+from tolerances import tol
 
 
 def test_two_eyes_three_depths_rank4_above_30db():
@@ -22,7 +23,7 @@ def test_two_eyes_three_depths_rank4_above_30db():
     res4 = factorize(views, eyes, d, rank=4, beta=beta, iterations=100)
     p4 = lfsim.psnr(reconstruct(res4.masks, eyes), views, beta=beta, weights=w)
     assert p4 > 30.0
-    assert abs(p4 - res4.history[-1]["psnr_db"]) < 1e-2
+    assert abs(p4 - res4.history[-1]["psnr_db"]) < tol.db_history
     res1 = factorize(views, eyes, d, rank=1, beta=beta, iterations=100)
     p1 = lfsim.psnr(reconstruct(res1.masks, eyes), views, beta=beta, weights=w)
     assert p1 < 30.0 < p4

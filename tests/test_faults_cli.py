@@ -18,6 +18,7 @@ from lfsim.cli import main
 from lfsim.factorization import _common
 from lfsim.masks import Masks
 from lfsim.synthetic import planes_views
+from tolerances import tol
 
 H, W = 12, 16
 
@@ -294,7 +295,7 @@ def test_compare_report_and_the_chosen_rung(files, capsys, stack_table_cache):
     assert main(["simulate", str(files["mpath"]), "--target", str(files["vpath"]), "--compare", "--model",
                  "ideal", "--out", str(out), "-q"]) == 0
     seen, eyes, _ = lfsim.load_views(out)
-    np.testing.assert_allclose(seen, lfsim.reconstruct(files["masks"], files["eyes"]), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(seen, lfsim.reconstruct(files["masks"], files["eyes"]), rtol=tol.f32_rel, atol=tol.f32_abs)
 
 
 # --------------------------------------------------------------------------- demo: no asserts

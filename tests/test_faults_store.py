@@ -30,6 +30,7 @@ from lfsim import _files
 from lfsim._files import atomic_path
 from lfsim.evaluation.sweep import CaseStore, case_key, run_sweep
 from lfsim.render import RenderCache, cache_key, render_views
+from tolerances import tol
 
 REPO = Path(lfsim.__file__).resolve().parents[1]
 #: Temporary files older than an hour are leftovers (docs/formats.md); ages used in the tests.
@@ -442,4 +443,4 @@ def test_tampered_store_number_does_not_reach_a_figure_csv(tmp_path):
         run_experiment(exp, ctx)
     after = [float(r["psnr_db"]) for r in csv.DictReader(csv_path.open())]
     assert 99.0 not in after
-    assert after == pytest.approx(before, rel=1e-12)
+    assert after == pytest.approx(before, rel=tol.exact64)

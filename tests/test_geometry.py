@@ -6,6 +6,7 @@ import pytest
 import lfsim
 from lfsim import geometry as g
 from lfsim.geometry import Display
+from tolerances import tol
 
 
 def test_prototype_numbers():
@@ -27,10 +28,10 @@ def test_crop_keeps_pitch_and_places_window():
     assert c.window_offset == (720, 405)
     # a corner crop: pixel centres coincide with the parent's
     k = d.crop(100, 50, offset=(0, 0))
-    np.testing.assert_allclose(k.pixel_centers(), d.pixel_centers()[:50, :100], atol=1e-12)
+    np.testing.assert_allclose(k.pixel_centers(), d.pixel_centers()[:50, :100], atol=tol.exact64)
     # nested crops compose
     kk = k.crop(10, 10, offset=(5, 7))
-    np.testing.assert_allclose(kk.pixel_centers(), d.pixel_centers()[7:17, 5:15], atol=1e-12)
+    np.testing.assert_allclose(kk.pixel_centers(), d.pixel_centers()[7:17, 5:15], atol=tol.exact64)
     assert kk.window_offset == (5, 7)
 
 
@@ -44,8 +45,8 @@ def test_pixel_coordinates_round_trip():
     d = Display.prototype().crop(64, 48, offset=(10, 20))
     p = d.pixel_centers()
     u, v = d.to_pixel(p[..., 0], p[..., 1])
-    np.testing.assert_allclose(u, np.broadcast_to(np.arange(64)[None, :] + 0.5, u.shape), atol=1e-9)
-    np.testing.assert_allclose(v, np.broadcast_to(np.arange(48)[:, None] + 0.5, v.shape), atol=1e-9)
+    np.testing.assert_allclose(u, np.broadcast_to(np.arange(64)[None, :] + 0.5, u.shape), atol=tol.float64)
+    np.testing.assert_allclose(v, np.broadcast_to(np.arange(48)[:, None] + 0.5, v.shape), atol=tol.float64)
     x, y = d.to_metres(u, v)
     np.testing.assert_allclose(x, p[..., 0], atol=1e-15)
     # row 0 is at the top: y decreases with the row index
@@ -62,8 +63,8 @@ def test_layer_affine_matches_ray_geometry():
             hit = p - (p - e) * z / e[2]                       # ray e → p meets plane z
             u, v = d.to_pixel(hit[..., 0], hit[..., 1])
             u0, v0 = d.to_pixel(p[..., 0], p[..., 1])
-            np.testing.assert_allclose(u, aff[f"{layer}_a"][i] * u0 + aff[f"{layer}_bu"][i], atol=1e-9)
-            np.testing.assert_allclose(v, aff[f"{layer}_a"][i] * v0 + aff[f"{layer}_bv"][i], atol=1e-9)
+            np.testing.assert_allclose(u, aff[f"{layer}_a"][i] * u0 + aff[f"{layer}_bu"][i], atol=tol.float64)
+            np.testing.assert_allclose(v, aff[f"{layer}_a"][i] * v0 + aff[f"{layer}_bv"][i], atol=tol.float64)
 
 
 def test_inter_layer_shift_for_two_eyes():
@@ -119,17 +120,17 @@ def test_perceived_fov_vertical_by_hand():
     d = Display.prototype()
     half_h = 1080 * 0.000311 / 2
     _, v = g.perceived_fov_deg([[0, 0, 0.75]], d)
-    assert v == pytest.approx(2 * math.degrees(math.atan(half_h / 0.75)), abs=1e-9)
+    assert v == pytest.approx(2 * math.degrees(math.atan(half_h / 0.75)), abs=tol.float64)
     # eyes above and below (y = ±20 cm at 60 cm): the most oblique rays reach the far edges
     h, v = g.perceived_fov_deg([[0.1, 0.2, 0.6], [0.1, -0.2, 0.6]], d)
-    assert v == pytest.approx(2 * math.degrees(math.atan((0.2 + half_h) / 0.6)), abs=1e-9)
+    assert v == pytest.approx(2 * math.degrees(math.atan((0.2 + half_h) / 0.6)), abs=tol.float64)
     # horizontal from the horizontal edges only: both eyes at x = 10 cm, half width 29.856 cm
     half_w = 1920 * 0.000311 / 2
     expect_h = math.degrees(math.atan((0.1 + half_w) / 0.6) - math.atan((0.1 - half_w) / 0.6))
-    assert h == pytest.approx(expect_h, abs=1e-9)
+    assert h == pytest.approx(expect_h, abs=tol.float64)
     # moving the eyes sideways leaves the vertical FOV alone
     _, v_side = g.perceived_fov_deg([[0.5, 0.2, 0.6], [0.5, -0.2, 0.6]], d)
-    assert v_side == pytest.approx(v, abs=1e-9)
+    assert v_side == pytest.approx(v, abs=tol.float64)
 
 
 def test_display_dict_round_trip_and_errors():
@@ -147,7 +148,7 @@ def test_crop_keyword_form_is_the_documented_api():
     k = d.crop(width=320, height=200, offset=(16, 40))
     assert k == d.crop(320, 200, (16, 40))
     assert k.shape == (200, 320) and k.window_offset == (16, 40) and k.panel_size == (1920, 1080)
-    np.testing.assert_allclose(k.pixel_centers(), d.pixel_centers()[40:240, 16:336], atol=1e-12)
+    np.testing.assert_allclose(k.pixel_centers(), d.pixel_centers()[40:240, 16:336], atol=tol.exact64)
     centred = d.crop(width=480, height=270)
     assert centred.window_offset == (720, 405) and centred.center_m == pytest.approx((0.0, 0.0))
     with pytest.raises(ValueError, match=r"offset \(col=1900, row=0\) lies outside"):
@@ -156,14 +157,14 @@ def test_crop_keyword_form_is_the_documented_api():
 
 def test_free_cone_width_formula():
     """pp·z/d, linear in z and inverse in d (paper §3.3)."""
-    assert g.free_cone_width(0.0311e-2, 0.75, 3.3e-2) == pytest.approx(0.0311e-2 * 0.75 / 3.3e-2, rel=1e-12)
+    assert g.free_cone_width(0.0311e-2, 0.75, 3.3e-2) == pytest.approx(0.0311e-2 * 0.75 / 3.3e-2, rel=tol.exact64)
     assert g.free_cone_width(1e-3, 1.5, 0.02) == pytest.approx(2 * g.free_cone_width(1e-3, 0.75, 0.02))
     assert g.free_cone_width(1e-3, 1.0, 0.04) == pytest.approx(0.5 * g.free_cone_width(1e-3, 1.0, 0.02))
 
 
 def test_eyes_from_head_yaw_and_cone_default():
     e = g.eyes_from_head([0.0, 0.1, 0.8], 0.06, yaw_deg=90.0)   # head turned toward +x: eyes along z
-    np.testing.assert_allclose(e, [[0.0, 0.1, 0.77], [0.0, 0.1, 0.83]], atol=1e-12)
+    np.testing.assert_allclose(e, [[0.0, 0.1, 0.77], [0.0, 0.1, 0.83]], atol=tol.exact64)
     c = g.cone_points([0.0, 0.0, 0.75], 0.0035)
     assert c.shape == (5, 3)
     np.testing.assert_allclose(c[0], [0, 0, 0.75])

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from lfsim.metrics import mse, mse_per_view, psnr, psnr_per_view
+from tolerances import tol
 
 
 def test_psnr_value():
@@ -24,7 +25,7 @@ def test_weights_and_per_view():
     w = np.ones((3, 6, 7), bool)
     w[2, :2] = False
     pv = mse_per_view(R, L, weights=w)
-    np.testing.assert_allclose(pv, [0.0, 0.01, 0.0], atol=1e-12)
+    np.testing.assert_allclose(pv, [0.0, 0.01, 0.0], atol=tol.exact64)
     n = 3 * w.sum(axis=(1, 2))
     assert mse(R, L, weights=w) == pytest.approx((pv * n).sum() / n.sum())
     assert psnr_per_view(R, L, weights=w)[1] == pytest.approx(20.0)

@@ -5,6 +5,7 @@ import pytest
 
 from lfsim.metrics import delta_e2000, delta_e2000_per_view, lab_from_linear_srgb
 from lfsim.metrics.color_difference import delta_e2000_map
+from tolerances import tol
 
 # Sharma, Wu, Dalal (2005), Table 1: (L1, a1, b1), (L2, a2, b2), ΔE00 — pairs 1, 2, 7, 17
 SHARMA = [
@@ -35,8 +36,8 @@ def _lab_to_linear_srgb(lab):
 
 
 def test_lab_of_white_black_grey():
-    np.testing.assert_allclose(lab_from_linear_srgb([1.0, 1.0, 1.0]), [100, 0, 0], atol=1e-9)
-    np.testing.assert_allclose(lab_from_linear_srgb([0.0, 0.0, 0.0]), [0, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(lab_from_linear_srgb([1.0, 1.0, 1.0]), [100, 0, 0], atol=tol.float64)
+    np.testing.assert_allclose(lab_from_linear_srgb([0.0, 0.0, 0.0]), [0, 0, 0], atol=tol.float64)
     # grey Y = 0.18: L* = 116·0.18^(1/3) − 16
     np.testing.assert_allclose(lab_from_linear_srgb([0.18] * 3), [116 * 0.18 ** (1 / 3) - 16, 0, 0], atol=1e-6)
 
@@ -61,8 +62,8 @@ def test_white_black_mean_and_p95():
     assert p95 == pytest.approx(5.0, abs=1e-6)      # 95th percentile between sorted[94] = 0 and [95] = 100
     assert delta_e2000(L, L) == (0.0, 0.0)
     # β and clipping: R/β = 2 is display white
-    assert delta_e2000(0.5 * L, L, beta=0.5) == pytest.approx((0.0, 0.0), abs=1e-9)
-    assert delta_e2000(2.0 * L, L) == pytest.approx((0.0, 0.0), abs=1e-9)
+    assert delta_e2000(0.5 * L, L, beta=0.5) == pytest.approx((0.0, 0.0), abs=tol.float64)
+    assert delta_e2000(2.0 * L, L) == pytest.approx((0.0, 0.0), abs=tol.float64)
 
 
 def test_constrained_rays_and_per_view():

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from lfsim.metrics import mse, psnr, psnr_per_view, psnr_srgb, psnr_srgb_per_view, srgb_encode
+from tolerances import tol
 
 
 def _srgb(x):
@@ -13,16 +14,16 @@ def _srgb(x):
 
 
 def test_srgb_encode_values():
-    assert srgb_encode(0.5) == pytest.approx(0.7353569830524495, abs=1e-9)   # 1.055·0.5^(1/2.4) − 0.055
-    assert srgb_encode(0.001) == pytest.approx(0.01292, abs=1e-12)           # linear segment, 12.92·x
+    assert srgb_encode(0.5) == pytest.approx(0.7353569830524495, abs=tol.float64)   # 1.055·0.5^(1/2.4) − 0.055
+    assert srgb_encode(0.001) == pytest.approx(0.01292, abs=tol.exact64)           # linear segment, 12.92·x
     assert srgb_encode(0.0) == 0.0 and srgb_encode(1.0) == pytest.approx(1.0)
     assert srgb_encode(-0.2) == 0.0 and srgb_encode(3.0) == pytest.approx(1.0)  # clipped to [0, 1]
 
 
 def test_srgb_encode_ndim_and_nan():
     x = np.random.default_rng(0).uniform(0, 1, (2, 3, 4, 3))
-    np.testing.assert_allclose(srgb_encode(x), _srgb(x), atol=1e-12)
-    np.testing.assert_allclose(srgb_encode(x[0, 0, 0]), _srgb(x[0, 0, 0]), atol=1e-12)
+    np.testing.assert_allclose(srgb_encode(x), _srgb(x), atol=tol.exact64)
+    np.testing.assert_allclose(srgb_encode(x[0, 0, 0]), _srgb(x[0, 0, 0]), atol=tol.exact64)
     with pytest.raises(ValueError, match="non-finite"):
         srgb_encode(np.array([0.2, np.nan]))
 
@@ -31,11 +32,11 @@ def test_psnr_srgb_uniform_pair():
     L = np.full((2, 4, 5, 3), 0.5)
     R = 0.5 * np.full_like(L, 0.25)                 # R/β = 0.25 with β = 0.5
     d = _srgb(0.5) - _srgb(0.25)                    # 0.7354 − 0.5371
-    assert psnr_srgb(R, L, beta=0.5) == pytest.approx(-20 * np.log10(d), abs=1e-9)
-    np.testing.assert_allclose(psnr_srgb_per_view(R, L, beta=0.5), [-20 * np.log10(d)] * 2, atol=1e-9)
+    assert psnr_srgb(R, L, beta=0.5) == pytest.approx(-20 * np.log10(d), abs=tol.float64)
+    np.testing.assert_allclose(psnr_srgb_per_view(R, L, beta=0.5), [-20 * np.log10(d)] * 2, atol=tol.float64)
     assert psnr_srgb(L, L) == np.inf
     # above white is clipped: R/β = 1.5 scores as 1.0
-    assert psnr_srgb(np.full_like(L, 1.5), L) == pytest.approx(-20 * np.log10(1 - _srgb(0.5)), abs=1e-9)
+    assert psnr_srgb(np.full_like(L, 1.5), L) == pytest.approx(-20 * np.log10(1 - _srgb(0.5)), abs=tol.float64)
     # dark scenes: the same linear error costs more after encoding
     Ld = np.full((1, 4, 4, 3), 0.05)
     assert psnr_srgb(Ld + 0.01, Ld) < psnr(Ld + 0.01, Ld)
@@ -50,9 +51,9 @@ def test_psnr_srgb_random_against_formula_and_mask():
     R_bad[~w] = np.nan                              # unconstrained rays are never looked at
     sq = (_srgb(R) - _srgb(L)) ** 2
     exp = 10 * np.log10(1 / sq[w].mean())
-    assert psnr_srgb(R_bad, L, weights=w) == pytest.approx(exp, abs=1e-9)
+    assert psnr_srgb(R_bad, L, weights=w) == pytest.approx(exp, abs=tol.float64)
     exp_v = [10 * np.log10(1 / sq[i][w[i]].mean()) for i in range(3)]
-    np.testing.assert_allclose(psnr_srgb_per_view(R_bad, L, weights=w), exp_v, atol=1e-9)
+    np.testing.assert_allclose(psnr_srgb_per_view(R_bad, L, weights=w), exp_v, atol=tol.float64)
 
 
 def test_rays_window_scores_every_ray():

@@ -6,6 +6,7 @@ from skimage.metrics import structural_similarity
 
 from lfsim.metrics import ssim, ssim_per_view
 from lfsim.metrics.ssim import ssim_map
+from tolerances import tol
 
 C1 = (0.01 * 1.0) ** 2                              # K1 = 0.01, data range 1 (Wang et al. 2004)
 
@@ -22,9 +23,9 @@ def test_identical_is_one_and_uniform_pair_is_luminance_term():
     R = np.full_like(L, 0.25)
     # uniform images: zero variances, SSIM = (2ab + C1)/(a² + b² + C1)
     a, b = 0.25, 0.5
-    assert ssim(R, L, space="linear") == pytest.approx((2 * a * b + C1) / (a * a + b * b + C1), abs=1e-9)
+    assert ssim(R, L, space="linear") == pytest.approx((2 * a * b + C1) / (a * a + b * b + C1), abs=tol.float64)
     a, b = _srgb(0.25), _srgb(0.5)
-    assert ssim(R, L) == pytest.approx((2 * a * b + C1) / (a * a + b * b + C1), abs=1e-9)
+    assert ssim(R, L) == pytest.approx((2 * a * b + C1) / (a * a + b * b + C1), abs=tol.float64)
     # β: R/β is compared
     assert ssim(0.4 * L, L, beta=0.4) == pytest.approx(1.0)
 
@@ -36,8 +37,8 @@ def test_window_equals_scikit_image_on_random_views():
     kw = dict(channel_axis=-1, data_range=1.0, gaussian_weights=True, sigma=1.5, use_sample_covariance=False)
     lin = [structural_similarity(R[i], L[i], **kw) for i in range(2)]
     enc = [structural_similarity(_srgb(R[i]), _srgb(L[i]), **kw) for i in range(2)]
-    np.testing.assert_allclose(ssim_per_view(R, L, rays="window", space="linear"), lin, atol=1e-9)
-    np.testing.assert_allclose(ssim_per_view(R, L, rays="window"), enc, atol=1e-9)
+    np.testing.assert_allclose(ssim_per_view(R, L, rays="window", space="linear"), lin, atol=tol.float64)
+    np.testing.assert_allclose(ssim_per_view(R, L, rays="window"), enc, atol=tol.float64)
     assert ssim(R, L, space="linear") == pytest.approx(np.mean(lin))   # equal counts per view
 
 

@@ -10,6 +10,7 @@ import pytest
 from lfsim.render import (RenderCache, RenderSettings, cache_key, choose_settings, noise_psnr_db,
                           render_views)
 from lfsim.render.sampling import render_adaptive
+from tolerances import tol
 
 
 
@@ -293,13 +294,13 @@ def test_cli_issue_spellings_units_and_report_in_meta(variant, tmp_path, monkeyp
                  "--spp", "4", "--out", str(b), "--quiet"]) == 0
     va, ea, da = load_views(a)
     vb, eb, db = load_views(b)
-    np.testing.assert_allclose(ea, [[-0.02, 0, 0.70], [0.04, 0, 0.70]], atol=1e-12)      # cm → m
+    np.testing.assert_allclose(ea, [[-0.02, 0, 0.70], [0.04, 0, 0.70]], atol=tol.exact64)      # cm → m
     np.testing.assert_array_equal(va, vb)
     assert da.window_offset == db.window_offset == (300, 400)
     assert main(["render", "plane", "--eye", "0,0,75", "--eye", "2,1,60", "--crop", "8,8", "--spp", "2",
                  "--no-cache", "--out", str(a), "--quiet"]) == 0
     _, ea, _ = load_views(a)
-    np.testing.assert_allclose(ea, [[0, 0, 0.75], [0.02, 0.01, 0.60]], atol=1e-12)
+    np.testing.assert_allclose(ea, [[0, 0, 0.75], [0.02, 0.01, 0.60]], atol=tol.exact64)
     meta = read_views_meta(b)
     render = meta.get("meta", meta)["render"]
     assert render["settings"]["integrator"] == "direct" and render["settings"]["reason"]
@@ -329,7 +330,7 @@ def test_tracked_mode_renders_only_the_constrained_views(variant, tiny, monkeypa
     assert views.shape == (3, 24, 32, 3)
     assert len(calls) == 2 * len(eyes)
     for k, (origin, size) in enumerate(calls):
-        np.testing.assert_allclose(origin, eyes[k // 2], atol=1e-6)
+        np.testing.assert_allclose(origin, eyes[k // 2], atol=tol.f32_abs)
         assert size == (32, 24)
     assert seen == [(1, 3, 4), (2, 3, 4), (3, 3, 4)]
 

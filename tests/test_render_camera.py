@@ -8,6 +8,7 @@ import pytest
 
 from lfsim.render import (project_to_pixel, raycast_textured_plane, render_views, view_camera,
                           bilinear_lookup)
+from tolerances import tol
 
 PP = 0.0311e-2
 
@@ -57,7 +58,7 @@ def test_project_to_pixel_on_reference_plane_is_eye_independent(small_display):
     pts = small_display.pixel_centers()[[3, 10, 40], [5, 30, 60]]          # (3, 3) on z = 0
     for e in EYES:
         uv = project_to_pixel(pts, e, small_display)
-        np.testing.assert_allclose(uv, [[5.5, 3.5], [30.5, 10.5], [60.5, 40.5]], atol=1e-9)
+        np.testing.assert_allclose(uv, [[5.5, 3.5], [30.5, 10.5], [60.5, 40.5]], atol=tol.float64)
 
 
 @pytest.mark.parametrize("offset", [None, (700, 200)])

@@ -7,6 +7,7 @@ import pytest
 
 import lfsim
 from lfsim.cli import main
+from tolerances import tol
 
 
 pytestmark = pytest.mark.usefixtures("stack_table_cache")
@@ -81,7 +82,7 @@ def test_simulate_replay_of_a_live_recording(tmp_path, capsys):
     ref = replay(rec, max_frames=4).summary()                     # the library call, independently
     assert printed["simulator"] == "ideal" and printed["truth"] == "simulated-path"
     assert 1 <= printed["frames"] <= 4 and printed["frames"] == ref["frames"]
-    assert printed["psnr_db_mean"] == pytest.approx(ref["psnr_db_mean"], rel=1e-9)
+    assert printed["psnr_db_mean"] == pytest.approx(ref["psnr_db_mean"], rel=tol.float64)
     d = json.loads(met.read_text())
     assert d["summary"]["frames"] == printed["frames"] and len(d["psnr_db"]) == len(d["times_s"])
     # a polarized rung sees a different (dimmer, angle-dependent) picture than the ideal stack

@@ -17,6 +17,7 @@ from scipy.special import ndtr
 
 import lfsim
 from lfsim.stack import Backlight, Diffuser, LCDStack, LCResponse, Misalignment, StackParams, simulate
+from tolerances import tol
 
 pytestmark = pytest.mark.usefixtures("stack_table_cache")
 
@@ -72,7 +73,7 @@ def test_diffuser_sigma_measured_from_the_blurred_step(params, backend):
     sigma_px = 3.0
     dif = Diffuser(gap_m=sigma_px * 0.000311, scatter_deg=45.0, depolarization=0.0)
     display, row = _step_row(replace(params, diffuser=dif), backend)
-    assert dif.sigma_m / display.pitch_m == pytest.approx(sigma_px, rel=1e-9)
+    assert dif.sigma_m / display.pitch_m == pytest.approx(sigma_px, rel=tol.float64)
     # Expected width in view pixels: the 3σ-truncated Gaussian keeps 1 − 6φ(3)/(2Φ(3) − 1) of
     # the variance, bilinear reconstruction adds a hat's 1/6 texel², and one rear texel spans
     # 1/a_G view pixels.

@@ -12,6 +12,7 @@ import pytest
 
 import lfsim  # noqa: F401  (selects libLLVM before Dr.Jit/Mitsuba load)
 from lfsim.stack import LCDStack, SheetPolarizer, TNCell
+from tolerances import tol
 
 VARIANTS = ("llvm_ad_mono_polarized", "scalar_mono_polarized", "scalar_spectral_polarized")
 
@@ -48,8 +49,8 @@ def test_ideal_polarizer_pair_matches_mitsuba(mi, delta_deg):
     ours = LCDStack(rear_polarizer=SheetPolarizer.ideal(15.0), middle_polarizer=SheetPolarizer.ideal(15.0 + delta_deg),
                     rear_cell=TNCell(enabled=False), front_cell=TNCell(enabled=False)).single_panel([0.5], [0.0], [0.0])
     ratio = _render(mi, [15.0, 15.0 + delta_deg]) / base
-    assert ratio == pytest.approx(float(ours[1, 0, 0]), abs=2e-3)
-    assert ratio == pytest.approx(0.5 * math.cos(math.radians(delta_deg)) ** 2, abs=2e-3)
+    assert ratio == pytest.approx(float(ours[1, 0, 0]), abs=tol.mc_ratio)
+    assert ratio == pytest.approx(0.5 * math.cos(math.radians(delta_deg)) ** 2, abs=tol.mc_ratio)
 
 
 def test_three_ideal_polarizers_match_mitsuba(mi):
@@ -62,5 +63,5 @@ def test_three_ideal_polarizers_match_mitsuba(mi):
                   front_cell=TNCell(enabled=False), levels=2, grid=3)
     rear, front = st.evaluate([1.0], [0.0], [0.0])
     ours = float(np.sum(rear[1, 0, 0] * front[1, 0, 0]))
-    assert ratio == pytest.approx(0.125, abs=2e-3)
-    assert ours == pytest.approx(ratio, abs=2e-3)
+    assert ratio == pytest.approx(0.125, abs=tol.mc_ratio)
+    assert ours == pytest.approx(ratio, abs=tol.mc_ratio)

@@ -8,6 +8,7 @@ import pytest
 from lfsim.stack import DirectorProfile, LCDStack, SheetPolarizer, TNCell, gooch_tarry_parallel, stack_tables
 from lfsim.stack.jones import smooth_basis_rotation, uniaxial_kz
 from lfsim.stack.panel import dot4
+from tolerances import tol
 
 
 def _sp(vec):
@@ -80,15 +81,15 @@ def test_malus_law_ideal_polarizers(delta_deg):
     st = LCDStack(rear_polarizer=SheetPolarizer.ideal(10.0), middle_polarizer=SheetPolarizer.ideal(10.0 + delta_deg),
                   rear_cell=off, front_cell=off)
     t = st.single_panel([0.5], [0.0], [0.0])
-    np.testing.assert_allclose(t, 0.5 * math.cos(math.radians(delta_deg)) ** 2, atol=1e-12)
+    np.testing.assert_allclose(t, 0.5 * math.cos(math.radians(delta_deg)) ** 2, atol=tol.exact64)
 
 
 def test_real_polarizer_principal_transmittances():
     p = SheetPolarizer(0.0, k1=0.87, efficiency=0.999)
     J = p.jones(0.0, 0.0)
     # transmission axis along x → p-component at normal incidence (p = −x̂)
-    assert abs(J[1, 1]) ** 2 == pytest.approx(0.87, rel=1e-12)
-    assert abs(J[0, 0]) ** 2 == pytest.approx(p.k2, rel=1e-9)
+    assert abs(J[1, 1]) ** 2 == pytest.approx(0.87, rel=tol.exact64)
+    assert abs(J[0, 0]) ** 2 == pytest.approx(p.k2, rel=tol.float64)
     assert p.k2 == pytest.approx(0.87 * 0.001 / 1.999)
 
 
@@ -105,7 +106,7 @@ def test_crossed_polarizer_off_axis_leak_matches_projected_axis_formula(theta_de
     # absorption axes a1 = ŷ (transmission x̂) and a2 = x̂ (transmission ŷ)
     ka1, ka2 = math.sqrt(s2) * math.sin(ph), math.sqrt(s2) * math.cos(ph)
     ref = 0.5 * (ka1 * ka2) ** 2 / ((1 - ka1 ** 2) * (1 - ka2 ** 2))
-    assert t == pytest.approx(ref, rel=1e-9, abs=1e-15)
+    assert t == pytest.approx(ref, rel=tol.float64, abs=1e-15)
     assert t > 0
     # no leak along the axes
     assert st.single_panel([0.5], [math.sin(th)], [0.0])[1, 0, 0] < 1e-20

@@ -7,6 +7,7 @@ import pytest
 
 import lfsim
 from lfsim.stack import rung_report
+from tolerances import tol
 
 
 def test_rung_report_divides_by_beta():
@@ -19,9 +20,9 @@ def test_rung_report_divides_by_beta():
     rep = rung_report((half, half), eyes, disp, targets=targets, beta=0.5, rungs=("ideal",), reference="ideal")
     r = rep["rungs"]["ideal"]
     assert rep["beta"] == 0.5 and rep["reference"] == "ideal"
-    assert r["mean_brightness"] == pytest.approx(0.25, abs=1e-6)
-    np.testing.assert_allclose(r["psnr_target_db"], [40.0, 40.0], atol=1e-3)
+    assert r["mean_brightness"] == pytest.approx(0.25, abs=tol.f32_abs)
+    np.testing.assert_allclose(r["psnr_target_db"], [40.0, 40.0], atol=tol.db_f32)
     assert r["psnr_vs_reference_db"] is None
     # β = 0.25 shows 1.0 against 0.51: 20·log10(1/0.49)
     rep = rung_report((half, half), eyes, disp, targets=targets, beta=0.25, rungs=("ideal",), reference="ideal")
-    np.testing.assert_allclose(rep["rungs"]["ideal"]["psnr_target_db"], -20 * math.log10(0.49), atol=1e-3)
+    np.testing.assert_allclose(rep["rungs"]["ideal"]["psnr_target_db"], -20 * math.log10(0.49), atol=tol.db_f32)

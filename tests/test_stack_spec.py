@@ -11,6 +11,7 @@ import lfsim
 from lfsim.stack import (Backlight, Diffuser, LCDStack, LCResponse, Misalignment, StackParams, simulate,
                          spec as spec_module)
 from lfsim.stack.spec import DEFAULT_RUNG, RUNG_REGISTRY, RUNGS, get_rung, rung_spec
+from tolerances import tol
 
 pytestmark = pytest.mark.usefixtures("stack_table_cache")
 
@@ -59,7 +60,7 @@ def test_diffuser_sigma_in_layer_pixels(display, coarse):
     p = StackParams(stack=coarse, diffuser=Diffuser(gap_m=0.8e-3, scatter_deg=12.0, depolarization=0.2))
     s = rung_spec(display, p, "prototype")
     assert display.pitch_m == 0.311e-3
-    assert s.diffuser_sigma_px == pytest.approx(0.8e-3 * math.tan(math.radians(12.0)) / 0.311e-3, rel=1e-12)
+    assert s.diffuser_sigma_px == pytest.approx(0.8e-3 * math.tan(math.radians(12.0)) / 0.311e-3, rel=tol.exact64)
     assert s.diffuser_sigma_px == pytest.approx(0.54676, abs=1e-5)
     assert s.depolarization == pytest.approx(0.2)
     for off in (rung_spec(display, p, "tn"),
@@ -71,9 +72,9 @@ def test_layer_planes_move_apart_by_the_gap_error(display, coarse):
     p = StackParams(stack=coarse, misalignment=Misalignment(shift_m=(1e-4, -2e-4), rotation_deg=0.02,
                                                             gap_error_m=3e-4))
     s = rung_spec(display, p, "prototype")
-    assert s.front_z_m == pytest.approx(display.front_z + 1.5e-4, abs=1e-12)
-    assert s.rear_z_m == pytest.approx(display.rear_z - 1.5e-4, abs=1e-12)
-    assert s.front_z_m - s.rear_z_m == pytest.approx(display.spacing_m + 3e-4, abs=1e-12)
+    assert s.front_z_m == pytest.approx(display.front_z + 1.5e-4, abs=tol.exact64)
+    assert s.rear_z_m == pytest.approx(display.rear_z - 1.5e-4, abs=tol.exact64)
+    assert s.front_z_m - s.rear_z_m == pytest.approx(display.spacing_m + 3e-4, abs=tol.exact64)
     assert s.shift_m == (1e-4, -2e-4) and s.rotation_deg == 0.02
     t = rung_spec(display, p, "tn")                              # no misalignment on the tn rung
     assert (t.front_z_m, t.rear_z_m, t.shift_m, t.rotation_deg) == (display.front_z, display.rear_z,

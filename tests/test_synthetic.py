@@ -3,14 +3,15 @@ import pytest
 
 import lfsim
 from lfsim.synthetic import TexturedPlane, default_planes, planes_views, raycast_planes
+from tolerances import tol
 
 
 def test_plane_on_reference_plane_has_no_parallax(small_display):
     # A plane at z = 0 looks identical from every eye (the target grid is the reference plane).
     eyes = np.array([[-0.1, 0.02, 0.6], [0.0, 0.0, 0.75], [0.2, -0.05, 1.0]])
     v = planes_views(eyes, small_display, depths_m=(0.0,))
-    np.testing.assert_allclose(v[0], v[1], atol=1e-6)
-    np.testing.assert_allclose(v[0], v[2], atol=1e-6)
+    np.testing.assert_allclose(v[0], v[1], atol=tol.f32_abs)
+    np.testing.assert_allclose(v[0], v[2], atol=tol.f32_abs)
 
 
 def test_parallax_matches_geometry(small_display):

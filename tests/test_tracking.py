@@ -15,6 +15,7 @@ from lfsim.geometry import Display, eyes_from_head, free_cone_width
 from lfsim.tracking import (HeadPath, HeadPose, MotionEstimator, OpentrackUDP, SimulatedTracker, TrackerCalibration,
                             TrackerWarning, ViewConePolicy, encode_packet, eyes_from_pose, make_tracker, parse_packet,
                             rotation_ypr, ypr_from_rotation)
+from tolerances import tol
 
 
 def _rot_x(deg):
@@ -26,28 +27,28 @@ def _rot_x(deg):
 def test_eyes_from_pose_matches_geometry_yaw_only():
     for yaw in (-35.0, 0.0, 12.5):
         got = eyes_from_pose(HeadPose((0.02, -0.01, 0.7), yaw, 0.0, 0.0), 0.064)
-        np.testing.assert_allclose(got, eyes_from_head((0.02, -0.01, 0.7), 0.064, yaw_deg=yaw), atol=1e-12)
+        np.testing.assert_allclose(got, eyes_from_head((0.02, -0.01, 0.7), 0.064, yaw_deg=yaw), atol=tol.exact64)
 
 
 def test_pitch_keeps_eyes_level_and_roll_tilts_them():
     e = eyes_from_pose(HeadPose((0, 0, 0.75), 0, 30, 0), 0.06)       # pitch about the ear-to-ear axis
-    np.testing.assert_allclose(e, [[-0.03, 0, 0.75], [0.03, 0, 0.75]], atol=1e-12)
+    np.testing.assert_allclose(e, [[-0.03, 0, 0.75], [0.03, 0, 0.75]], atol=tol.exact64)
     e = eyes_from_pose(HeadPose((0, 0, 0.75), 0, 0, 90), 0.06)       # roll right: right eye below
-    np.testing.assert_allclose(e, [[0, 0.03, 0.75], [0, -0.03, 0.75]], atol=1e-12)
+    np.testing.assert_allclose(e, [[0, 0.03, 0.75], [0, -0.03, 0.75]], atol=tol.exact64)
     # forward axis for positive pitch points up: -z column of R rotated toward +y
     fwd = -rotation_ypr(0, 30, 0)[:, 2]
-    np.testing.assert_allclose(fwd, [0, math.sin(math.radians(30)), -math.cos(math.radians(30))], atol=1e-12)
+    np.testing.assert_allclose(fwd, [0, math.sin(math.radians(30)), -math.cos(math.radians(30))], atol=tol.exact64)
 
 
 def test_ypr_roundtrip_and_eye_offset():
     rng = np.random.default_rng(1)
     for y, p, r in rng.uniform(-80, 80, (20, 3)):
         R = rotation_ypr(y, p, r)
-        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
-        np.testing.assert_allclose(ypr_from_rotation(R), (y, p, r), atol=1e-9)
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=tol.exact64)
+        np.testing.assert_allclose(ypr_from_rotation(R), (y, p, r), atol=tol.float64)
     # offset of 9 cm forward (head frame -z) with 90° yaw moves the mid-eye point toward +x
     e = eyes_from_pose(HeadPose((0, 0, 0.8), 90, 0, 0), 0.06, eye_offset_m=(0, 0, -0.09))
-    np.testing.assert_allclose(e.mean(0), [0.09, 0, 0.8], atol=1e-12)
+    np.testing.assert_allclose(e.mean(0), [0.09, 0, 0.8], atol=tol.exact64)
 
 
 def test_eyes_behind_display_rejected():
@@ -59,10 +60,10 @@ def test_calibration_maps_and_inverts():
     cal = TrackerCalibration.from_ypr((0.05, 0.2, 0.7), 10, -20, 5)
     pose = HeadPose((0.03, -0.04, 0.1), 15, 5, -3)
     d = cal.to_display(pose)
-    np.testing.assert_allclose(d.position, cal.rotation @ pose.position + [0.05, 0.2, 0.7], atol=1e-12)
-    np.testing.assert_allclose(d.rotation, cal.rotation @ pose.rotation, atol=1e-12)
+    np.testing.assert_allclose(d.position, cal.rotation @ pose.position + [0.05, 0.2, 0.7], atol=tol.exact64)
+    np.testing.assert_allclose(d.rotation, cal.rotation @ pose.rotation, atol=tol.exact64)
     back = cal.to_tracker(d)
-    np.testing.assert_allclose(back.as_array(), pose.as_array(), atol=1e-9)
+    np.testing.assert_allclose(back.as_array(), pose.as_array(), atol=tol.float64)
     again = TrackerCalibration.from_dict(cal.to_dict())
     np.testing.assert_allclose(again.rotation, cal.rotation)
     with pytest.raises(ValueError, match="proper rotation"):
@@ -86,13 +87,13 @@ def test_identity_calibration_is_the_identity_and_the_75cm_default_says_so():
     pose = HeadPose((0.03, -0.04, 0.6), 15, 5, -3)
     ident = TrackerCalibration.identity()
     assert ident.name == "identity" and ident.translation_m == (0.0, 0.0, 0.0)
-    np.testing.assert_allclose(ident.to_display(pose).as_array(), pose.as_array(), atol=1e-9)
+    np.testing.assert_allclose(ident.to_display(pose).as_array(), pose.as_array(), atol=tol.float64)
     # the 75 cm viewer offset has its own name and is what an uncalibrated UDP tracker uses
     dflt = TrackerCalibration.default()
     assert dflt.name == "viewer-75cm" and dflt.translation_m == (0.0, 0.0, 0.75)
     np.testing.assert_allclose(dflt.to_display(HeadPose((0, 0, 0))).position, [0, 0, 0.75])
     shifted = TrackerCalibration.translation((0.0, 0.1, 0.7))
-    np.testing.assert_allclose(shifted.to_display(pose).position, [0.03, 0.06, 1.3], atol=1e-12)
+    np.testing.assert_allclose(shifted.to_display(pose).position, [0.03, 0.06, 1.3], atol=tol.exact64)
     with OpentrackUDP(port=0) as trk:
         assert trk.calibration.name == "viewer-75cm" and trk.calibration.translation_m == (0.0, 0.0, 0.75)
 
@@ -135,7 +136,7 @@ def test_udp_loopback_eye_positions():
     Rc = _rot_x(-10.0)
     head = Rc @ np.array([x, y, z]) + [0.0, 0.2, 0.7]
     right = Rc @ np.array([math.cos(math.radians(yaw)), 0.0, math.sin(math.radians(yaw))])
-    np.testing.assert_allclose(r.eyes, [head - 0.0315 * right, head + 0.0315 * right], atol=1e-9)
+    np.testing.assert_allclose(r.eyes, [head - 0.0315 * right, head + 0.0315 * right], atol=tol.float64)
 
 
 def test_udp_malformed_packets_counted_not_fatal():
@@ -150,7 +151,7 @@ def test_udp_malformed_packets_counted_not_fatal():
     assert trk.stats.rejected == {"truncated": 2, "oversized": 1, "non-finite": 1, "out-of-range": 1,
                                   "eyes-behind-display": 1}
     assert trk.stats.accepted == 1
-    np.testing.assert_allclose(r.pose.position, [0.01, 0.02, 0.75 + 0.03], atol=1e-12)
+    np.testing.assert_allclose(r.pose.position, [0.01, 0.02, 0.75 + 0.03], atol=tol.exact64)
 
 
 def test_silent_tracker_goes_stale_and_holds_pose():
@@ -212,8 +213,8 @@ def test_simulated_latency_and_rate():
     r = trk.poll(1.0)
     # newest delivered capture: τ = 0.95 (captured at 0.95, delivered at 1.0)
     assert r.capture_time_s == pytest.approx(0.95) and r.arrival_time_s == pytest.approx(1.0)
-    np.testing.assert_allclose(r.pose.position, [0.19, 0, 0.7], atol=1e-12)
-    np.testing.assert_allclose(trk.true_pose(1.0).position, [0.2, 0, 0.7], atol=1e-12)
+    np.testing.assert_allclose(r.pose.position, [0.19, 0, 0.7], atol=tol.exact64)
+    np.testing.assert_allclose(trk.true_pose(1.0).position, [0.2, 0, 0.7], atol=tol.exact64)
     assert r.seq == 95
 
 
