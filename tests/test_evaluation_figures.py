@@ -16,10 +16,9 @@ import lfsim
 from lfsim.evaluation.cases import (case_eyes, conventional_views_for_fov, head_at_angle, run_case,
                                     viewer_eyes)
 from lfsim.evaluation.config import experiment_from_dict
-from lfsim.metrics import psnr_per_view
 from lfsim.synthetic import planes_views
 from lfsim.evaluation.figures import RunContext, run_experiment
-from lfsim.factorization import factorize, reconstruct
+from tolerances import tol
 
 TINY = {"scene": {"source": "synthetic", "depths_cm": [-3.0, 0.0, 2.0], "seed": 1},
         "display": {"crop": [48, 32]}, "viewer": {"head_cm": [0.0, 0.0, 75.0]},
@@ -42,7 +41,7 @@ def test_views_rule_and_geometry_helpers():
     eyes = viewer_eyes({"head_cm": h})
     # the eye line is perpendicular to the line of sight and the eyes are one IPD apart
     d = eyes[1] - eyes[0]
-    assert np.linalg.norm(d) == pytest.approx(0.065) and np.dot(d, np.asarray(h) / 100) == pytest.approx(0, abs=1e-12)
+    assert np.linalg.norm(d) == pytest.approx(0.065) and np.dot(d, np.asarray(h) / 100) == pytest.approx(0, abs=tol.exact64)
     e, ev = case_eyes({"mode": "tracked", "viewer": {"head_cm": [0, 0, 75], "views_per_eye": 3},
                        "evaluate": {"offset_cm": [1.0, 0.0, 0.0]}})
     assert e.shape == (6, 3) and ev.shape == (2, 3)
@@ -51,40 +50,68 @@ def test_views_rule_and_geometry_helpers():
     assert e.shape == (5, 3) and np.array_equal(e, ev)
 
 
-def test_factorize_case_matches_direct_computation(small_display):
+def test_factorize_case_against_independent_values():
+    """A factorize case checked against values that do not come from the pipeline it runs: β is
+    β_paper / T, the eyes are hand-placed, the kept perceived views are the kept masks seen
+    through the scipy reference operator (lfsim.factorization.reference), and each view's PSNR is
+    10·log10(1 / MSE) of perceived/β against the synthetic target over the constrained rays,
+    computed here with numpy. (It replaces a comparison with factorize + reconstruct +
+    psnr_per_view, the calls run_case itself makes: reconstruct() × 1.01 passed it.)"""
+    from lfsim.factorization.reference import reconstruct_reference
+
     case = {"kind": "factorize", **TINY, "factorize": {**TINY["factorize"], "rank": 2}, "keep": ["perceived", "masks"]}
     x = run_case(case)
+    assert x["beta"] == 0.25 and x["beta_paper"] == 0.5 and x["rank"] == 2    # β = 0.5 / 2
     d = lfsim.Display.prototype().crop(48, 32)
-    eyes = lfsim.eyes_from_head([0, 0, 0.75])
-    L = planes_views(eyes, d, [-0.03, 0.0, 0.02], seed=1)
-    r = factorize(L, eyes, d, rank=2, beta=0.25, iterations=8, seed=0)
-    R = reconstruct(r.masks, eyes, d)
-    want = psnr_per_view(R, L, beta=0.25, weights=lfsim.tracked_weights(eyes, d))
-    assert x["beta"] == 0.25 and x["beta_paper"] == 0.5
-    np.testing.assert_allclose(x["psnr_views_db"], want, rtol=0, atol=1e-6)
-    np.testing.assert_array_equal(x["arrays"]["front"], r.masks.front)
-    assert x["psnr_db"] == pytest.approx(np.mean(want)) and len(x["history"]["energy"]) == 8
+    eyes = np.array([[-0.0325, 0.0, 0.75], [0.0325, 0.0, 0.75]])              # head (0, 0, 75) cm, IPD 6.5 cm
+    L = planes_views(eyes, d, [-0.03, 0.0, 0.02], seed=1)                    # the case's scene, in metres
+    F, G = x["arrays"]["front"], x["arrays"]["rear"]
+    assert F.shape == G.shape == (2, 32, 48, 3) and 0.0 <= F.min() and F.max() <= 1.0
+    P = reconstruct_reference(F, G, eyes, d)
+    w = lfsim.tracked_weights(eyes, d).masks
+    assert w.sum() > 0.5 * w.size
+    np.testing.assert_allclose(x["arrays"]["perceived"][w], P[w], rtol=tol.f32_rel, atol=tol.f32_abs)
+    want = [10.0 * np.log10(1.0 / np.mean((P[i][w[i]] / 0.25 - L[i][w[i]]) ** 2)) for i in range(2)]
+    np.testing.assert_allclose(x["psnr_views_db"], want, rtol=0, atol=tol.db_f32)
+    assert x["psnr_db"] == pytest.approx(np.mean(want), abs=tol.db_f32) and len(x["history"]["energy"]) == 8
 
 
-def test_tracked_calibration_case_matches_the_compensated_pipeline(stack_table_cache):
+def test_tracked_calibration_case_beats_on_axis_and_uses_the_ray_gain(stack_table_cache, monkeypatch):
     """stack.calibration = "tracked": the tracked case factorizes with the tn model's ray gain and
     drives the panels with the head-aimed calibration (docs/physics.md §5); off-axis this beats
-    the on-axis calibration. A conventional case ignores it; a bad value is an error."""
-    from lfsim.stack import StackParams, simulate
-    from lfsim.stack.compensation import model_ray_gain
+    the on-axis calibration, and compensating the stack's off-axis white transmission (0.93–1.0
+    here) beats factorizing without it. A conventional case ignores it; a bad value is an error.
+
+    Replaces a comparison with the same pipeline rebuilt from its own calls (factorize with
+    model_ray_gain, simulate, psnr_per_view), which ``model_ray_gain`` returning ones passed. The
+    margins are physics bounds of this case (measured: on-axis 12.5 dB, tracked 31.1 dB, tracked
+    without the ray gain 29.1 dB), not precision tolerances."""
+    import lfsim.stack.compensation as compensation
 
     head = [12.0, -6.0, 70.0]
     base = {"kind": "factorize", **TINY, "viewer": {"head_cm": head}, "factorize": {**TINY["factorize"], "rank": 2}}
     on = run_case({**base, "stack": {"model": "tn"}})
+    calls = []
+    real = compensation.model_ray_gain
+
+    def spy(display, eyes, **kw):
+        calls.append((display.shape, np.array(eyes), kw))
+        return real(display, eyes, **kw)
+
+    monkeypatch.setattr(compensation, "model_ray_gain", spy)
     x = run_case({**base, "stack": {"model": "tn", "calibration": "tracked"}})
-    d = lfsim.Display.prototype().crop(48, 32)
-    eyes = viewer_eyes({"head_cm": head})
-    L = planes_views(eyes, d, [-0.03, 0.0, 0.02], seed=1)
-    r = factorize(L, eyes, d, rank=2, beta=0.25, iterations=8, seed=0, ray_gain=model_ray_gain(d, eyes, model="tn"))
-    P = simulate(r.masks, eyes, d, model="tn", params=StackParams(calibration="tracked"))
-    want = psnr_per_view(P, L, beta=0.25, weights=lfsim.tracked_weights(eyes, d))
-    np.testing.assert_allclose(x["psnr_views_db"], want, rtol=0, atol=1e-4)
-    assert x["psnr_db"] > on["psnr_db"] + 3.0
+    # one gain, for the case's window and its two eyes (IPD apart, eye line ⟂ line of sight, tn model)
+    (shape, eyes, kw), = calls
+    assert shape == (32, 48) and kw.get("model") == "tn" and eyes.shape == (2, 3)
+    np.testing.assert_allclose(eyes.mean(axis=0), np.asarray(head) / 100, atol=tol.exact64)
+    e = eyes[1] - eyes[0]
+    assert np.linalg.norm(e) == pytest.approx(0.065) and np.dot(e, np.asarray(head) / 100) == pytest.approx(0, abs=tol.exact64)
+    monkeypatch.setattr(compensation, "model_ray_gain",
+                        lambda display, eyes, **kw: np.ones((len(eyes),) + display.shape + (3,), np.float32))
+    flat = run_case({**base, "stack": {"model": "tn", "calibration": "tracked"}})
+    monkeypatch.setattr(compensation, "model_ray_gain", real)
+    assert x["psnr_db"] > on["psnr_db"] + 3.0, (x["psnr_db"], on["psnr_db"])
+    assert x["psnr_db"] > flat["psnr_db"] + 1.0, (x["psnr_db"], flat["psnr_db"])
     conv = {**base, "mode": "conventional", "conventional": {"fov_deg": 10.0, "views": 3}}
     a = run_case({**conv, "stack": {"model": "tn"}})
     b = run_case({**conv, "stack": {"model": "tn", "calibration": "tracked"}})
@@ -103,7 +130,7 @@ def test_rank_and_fov_figures_write_consistent_outputs(tmp_path):
     assert [r["config"] for r in rows] == ["a", "a", "b", "b"] and [int(r["rank"]) for r in rows] == [1, 2, 1, 2]
     # CSV and JSON hold the same numbers; the JSON carries the exact setup
     for r, j in zip(rows, rec["rows"]):
-        assert float(r["psnr_db"]) == pytest.approx(j["psnr_db"], rel=1e-12)
+        assert float(r["psnr_db"]) == pytest.approx(j["psnr_db"], rel=tol.exact64)
         assert math.isfinite(j["psnr_db"])
     assert rec["setup"]["sweep"]["ranks"] == [1, 2] and rec["figure"] == "rank"
     assert "native-pitch" in rec["caption"] and "β_paper" in rec["caption"]

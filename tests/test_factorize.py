@@ -10,6 +10,7 @@ from lfsim.factorization._common import INIT_RANGE, prepare, random_init
 from lfsim.factorization.exact import ExactCore
 from lfsim.factorization.reference import ReferenceOperator, reference_factorize
 from lfsim.synthetic import TexturedPlane, raycast_planes, planes_views
+from tolerances import tol
 
 
 @pytest.fixture
@@ -51,7 +52,7 @@ def test_adjoint_identity_reference(small_display, rng, layer):
     y = rng.uniform(-1, 1, (3, H, W, 3))
     lhs = np.sum(op.linear(layer, x, other) * y)
     rhs = np.sum(x * op.adjoint(layer, y, other))
-    assert lhs == pytest.approx(rhs, rel=1e-12)
+    assert lhs == pytest.approx(rhs, rel=tol.exact64)
 
 
 def test_core_operator_matches_reference(small_display, rng):
@@ -63,10 +64,10 @@ def test_core_operator_matches_reference(small_display, rng):
     F = rng.uniform(0, 1, (2, H, W, 3)).astype(np.float32)
     G = rng.uniform(0, 1, (2, H, W, 3)).astype(np.float32)
     y = rng.uniform(0, 1, (3, H, W, 3)).astype(np.float32)
-    np.testing.assert_allclose(core.forward(F, G), op.forward(F, G), rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(core.adjoint("G", y, F), op.adjoint("rear", y, F), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(core.forward(F, G), op.forward(F, G), rtol=tol.f32_rel, atol=tol.f32_abs)
+    np.testing.assert_allclose(core.adjoint("G", y, F), op.adjoint("rear", y, F), rtol=tol.f32_rel, atol=tol.f32_abs)
     # reconstruct() runs the core's forward operator on its own (no targets, no inverse tables)
-    np.testing.assert_allclose(reconstruct((F, G), eyes, small_display), op.forward(F, G), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(reconstruct((F, G), eyes, small_display), op.forward(F, G), rtol=tol.f32_rel, atol=tol.f32_abs)
 
 
 def test_reconstruct_in_view_groups_matches_reference(small_display, rng):
@@ -83,7 +84,7 @@ def test_reconstruct_in_view_groups_matches_reference(small_display, rng):
     for group in (1, 2, 4, 6):
         got = reconstruct((F, G), eyes, small_display, reconstruct_rays=group * H * W)
         assert got.shape == (6, H, W, 3) and got.dtype == np.float32
-        np.testing.assert_allclose(got, ref, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(got, ref, rtol=tol.f32_rel, atol=tol.f32_abs)
 
 
 def test_adjoint_gather_tap_counts(small_display):
@@ -107,10 +108,10 @@ def test_agrees_with_reference(small_display, two_eyes, views2, clamp):
     assert res.initial_energy == pytest.approx(e0, rel=2e-6)
     for a, b in zip(res.history, hist, strict=True):
         assert a["iteration"] == b["iteration"]
-        assert a["energy"] == pytest.approx(b["energy"], rel=2e-5)
+        assert a["energy"] == pytest.approx(b["energy"], rel=tol.iter32_energy_rel)
     front, rear = (res.masks.front, res.masks.rear) if clamp else res.unclamped
-    np.testing.assert_allclose(front, F, atol=2e-5, rtol=1e-4)
-    np.testing.assert_allclose(rear, G, atol=2e-5, rtol=1e-4)
+    np.testing.assert_allclose(front, F, atol=tol.iter32_mask_abs, rtol=tol.iter32_mask_rel)
+    np.testing.assert_allclose(rear, G, atol=tol.iter32_mask_abs, rtol=tol.iter32_mask_rel)
 
 
 @pytest.mark.parametrize("rank", [1, 5])
@@ -125,9 +126,9 @@ def test_close_eye_and_odd_rank_agree_with_reference(rank):
     F, G, hist, _ = reference_factorize(views, eyes, d, front=prob.front0, rear=prob.rear0, beta=0.4,
                                         iterations=3)
     for a, b in zip(res.history, hist, strict=True):
-        assert a["energy"] == pytest.approx(b["energy"], rel=2e-5)
-    np.testing.assert_allclose(res.masks.front, F, atol=2e-5, rtol=1e-4)
-    np.testing.assert_allclose(res.masks.rear, G, atol=2e-5, rtol=1e-4)
+        assert a["energy"] == pytest.approx(b["energy"], rel=tol.iter32_energy_rel)
+    np.testing.assert_allclose(res.masks.front, F, atol=tol.iter32_mask_abs, rtol=tol.iter32_mask_rel)
+    np.testing.assert_allclose(res.masks.rear, G, atol=tol.iter32_mask_abs, rtol=tol.iter32_mask_rel)
 
 
 def test_many_views_recorded_loop_agrees_with_reference():
@@ -141,8 +142,8 @@ def test_many_views_recorded_loop_agrees_with_reference():
     F, G, hist, _ = reference_factorize(views, eyes, d, front=prob.front0, rear=prob.rear0, beta=0.3,
                                         iterations=4)
     for a, b in zip(res.history, hist, strict=True):
-        assert a["energy"] == pytest.approx(b["energy"], rel=2e-5)
-    np.testing.assert_allclose(res.masks.rear, G, atol=2e-5, rtol=1e-4)
+        assert a["energy"] == pytest.approx(b["energy"], rel=tol.iter32_energy_rel)
+    np.testing.assert_allclose(res.masks.rear, G, atol=tol.iter32_mask_abs, rtol=tol.iter32_mask_rel)
     sh = factorize(views, eyes, d, rank=2, beta=0.3, iterations=3, seed=3, method="paper-shader")
     assert sh.history[-1]["energy"] < sh.initial_energy
 
@@ -164,8 +165,8 @@ def test_agrees_with_reference_per_ray_beta_and_gain(small_display, two_eyes, vi
                                         beta=beta.astype(np.float32), ray_gain=gain.astype(np.float32),
                                         iterations=5)
     for a, b in zip(res.history, hist, strict=True):
-        assert a["energy"] == pytest.approx(b["energy"], rel=2e-5)
-    np.testing.assert_allclose(res.masks.front, F, atol=2e-5, rtol=1e-4)
+        assert a["energy"] == pytest.approx(b["energy"], rel=tol.iter32_energy_rel)
+    np.testing.assert_allclose(res.masks.front, F, atol=tol.iter32_mask_abs, rtol=tol.iter32_mask_rel)
 
 
 def test_energy_non_increasing_without_clamp(small_display, views2):
@@ -190,7 +191,7 @@ def test_masks_in_unit_range_and_history(small_display, two_eyes, views2):
     # the history PSNR is the PSNR of reconstruct() over the constrained rays
     R = reconstruct(res.masks, two_eyes)
     w = lfsim.tracked_weights(two_eyes, small_display)
-    assert res.history[-1]["psnr_db"] == pytest.approx(lfsim.psnr(R, views2, beta=0.9, weights=w), abs=1e-3)
+    assert res.history[-1]["psnr_db"] == pytest.approx(lfsim.psnr(R, views2, beta=0.9, weights=w), abs=tol.db_f32)
 
 
 def test_deterministic_for_seed(small_display, two_eyes, views2):
@@ -234,7 +235,7 @@ def test_rear_view_loop_bit_identical_to_unrolled():
         out.append((core.download_layers(), [h["energy"] for h in hist]))
     np.testing.assert_array_equal(out[0][0][0], out[1][0][0])
     np.testing.assert_array_equal(out[0][0][1], out[1][0][1])
-    np.testing.assert_allclose(out[0][1], out[1][1], rtol=1e-12)
+    np.testing.assert_allclose(out[0][1], out[1][1], rtol=tol.exact64)
 
 
 def test_energy_reduction_modes_agree(small_display, two_eyes, views2):
@@ -249,8 +250,8 @@ def test_energy_reduction_modes_agree(small_display, two_eyes, views2):
         out[mode] = (core.download_layers(), [e0] + [h["energy"] for h in hist], [h["psnr_db"] for h in hist])
     np.testing.assert_array_equal(out["rows"][0][0], out["local"][0][0])
     np.testing.assert_array_equal(out["rows"][0][1], out["local"][0][1])
-    np.testing.assert_allclose(out["rows"][1], out["local"][1], rtol=1e-12)
-    np.testing.assert_allclose(out["rows"][2], out["local"][2], rtol=1e-12)
+    np.testing.assert_allclose(out["rows"][1], out["local"][1], rtol=tol.exact64)
+    np.testing.assert_allclose(out["rows"][2], out["local"][2], rtol=tol.exact64)
 
 
 def test_random_init_distribution():
@@ -538,24 +539,27 @@ def test_shader_inverse_maps_are_exact_inverses():
         back_G = fwd_G - hs * (fwd_G - c) / (ez + hb)
         F2G = fwd_F + 2 * hs * (fwd_F - c) / (ez - hb)
         G2F = fwd_G - 2 * hs * (fwd_G - c) / (ez + hb)
-        ok = [np.allclose(back_F, p, atol=1e-9), np.allclose(back_G, p, atol=1e-9),
-              np.allclose(F2G, fwd_G, atol=1e-9), np.allclose(G2F, fwd_F, atol=1e-9)]
+        ok = [np.allclose(back_F, p, atol=tol.float64), np.allclose(back_G, p, atol=tol.float64),
+              np.allclose(F2G, fwd_G, atol=tol.float64), np.allclose(G2F, fwd_F, atol=tol.float64)]
         assert all(ok) if exact else not any(ok)
 
 
 def test_compare_methods_measures_the_shader_difference(small_display, two_eyes, views2):
-    """`compare_methods` runs both methods from the same init and reports the same numbers as
-    factorize + reconstruct + psnr; a method compared with itself differs by exactly nothing."""
+    """`compare_methods` runs both methods from the same init and reports each one's energy and
+    the PSNR of its masks seen through the scipy reference operator (not through reconstruct(),
+    the call compare_methods makes: reconstruct() × 1.01 passed that); a method compared with
+    itself differs by exactly nothing."""
     from lfsim.factorization import compare_methods
+    from lfsim.factorization.reference import reconstruct_reference
 
     out = compare_methods(views2, two_eyes, small_display, rank=3, beta=0.25, iterations=12, seed=1)
     assert out["baseline"] == "exact" and set(out["methods"]) == {"exact", "paper-shader"}
     for m in ("exact", "paper-shader"):
         res = factorize(views2, two_eyes, small_display, rank=3, beta=0.25, iterations=12, seed=1, method=m)
-        p = lfsim.psnr(reconstruct(res.masks, two_eyes), views2, beta=0.25,
-                       weights=lfsim.tracked_weights(two_eyes, small_display))
-        assert out["methods"][m]["psnr_db"] == pytest.approx(p, abs=1e-9)
-        assert out["methods"][m]["energy"] == pytest.approx(res.energy, rel=1e-9)
+        R = reconstruct_reference(res.masks.front, res.masks.rear, two_eyes, small_display)
+        p = lfsim.psnr(R, views2, beta=0.25, weights=lfsim.tracked_weights(two_eyes, small_display))
+        assert out["methods"][m]["psnr_db"] == pytest.approx(p, abs=tol.db_f32)
+        assert out["methods"][m]["energy"] == pytest.approx(res.energy, rel=tol.float64)
         assert len(out["methods"][m]["psnr_per_view_db"]) == 2
     assert out["methods"]["exact"]["initial_energy"] == pytest.approx(out["methods"]["paper-shader"]["initial_energy"])
     vs = out["vs_baseline"]["paper-shader"]

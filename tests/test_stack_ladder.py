@@ -11,6 +11,7 @@ from lfsim.stack import (Backlight, Diffuser, LCDStack, LCResponse, Misalignment
                          beta_map, drive_calibration, fit_angular_falloff, layer_response, rung_report, simulate,
                          stack_white)
 from lfsim.stack.sampling import constrained, ideal_views
+from tolerances import tol
 
 
 pytestmark = pytest.mark.usefixtures("stack_table_cache")
@@ -35,12 +36,17 @@ def _masks(rng, display, T=3, lo=0.0):
     return (rng.uniform(lo, 1.0, (T, H, W, 3)).astype(np.float32), rng.uniform(lo, 1.0, (T, H, W, 3)).astype(np.float32))
 
 
-def test_ideal_rung_is_reconstruct_exactly(rng, display, two_eyes):
+def test_ideal_rung_is_the_reference_multiplicative_stack(rng, display, two_eyes):
+    """The ideal rung is the time-averaged product F·G along each ray, as the scipy reference
+    operator computes it in float64 (before: compared with lfsim.reconstruct, the function the
+    rung calls, which reconstruct() × 1.01 passed)."""
+    from lfsim.factorization.reference import reconstruct_reference
+
     m = _masks(rng, display)
     got = simulate(m, two_eyes, display, model="ideal")
-    ref = lfsim.reconstruct(m, two_eyes, display)
+    ref = reconstruct_reference(*m, two_eyes, display)
     assert got.dtype == np.float32 and got.shape == ref.shape
-    assert np.array_equal(got, ref)
+    np.testing.assert_allclose(got, ref, rtol=tol.f32_rel, atol=tol.f32_abs)
 
 
 def test_stack_sampler_matches_reconstruct_on_constrained_rays(rng, display):
@@ -48,7 +54,7 @@ def test_stack_sampler_matches_reconstruct_on_constrained_rays(rng, display):
     m = _masks(rng, display)
     w = constrained(display, eyes)
     assert w.sum() > 0.5 * w.size
-    np.testing.assert_allclose(ideal_views(*m, display, eyes)[w], lfsim.reconstruct(m, eyes, display)[w], atol=2e-6)
+    np.testing.assert_allclose(ideal_views(*m, display, eyes)[w], lfsim.reconstruct(m, eyes, display)[w], atol=tol.backend_abs)
 
 
 def test_tn_rung_on_axis_reproduces_ideal_after_calibration(rng, params):
@@ -117,14 +123,14 @@ def test_temporal_response_constant_sequence_and_steady_state(rng, display, two_
     m = (np.repeat(one, 3, 0), np.repeat(one[:, ::-1], 3, 0))
     p = replace(params, temporal=LCResponse(tau_ms=4.0))
     np.testing.assert_allclose(simulate(m, two_eyes, display, model="prototype", params=p),
-                               simulate(m, two_eyes, display, model="tn", params=params), rtol=1e-5, atol=1e-6)
+                               simulate(m, two_eyes, display, model="tn", params=params), rtol=tol.f32_rel, atol=tol.f32_abs)
     # periodic steady state: relaxing through a whole cycle returns to the start values
     lc = LCResponse(tau_ms=4.0)
     x = rng.uniform(0, 1, (4, 5))
     s = lc.start_values(x, 1 / 144)
     a, c1, c2 = lc.relaxation_coefficients(1 / 144)
     end = x[-1] + (s[-1] - x[-1]) * a
-    np.testing.assert_allclose(end, s[0], rtol=1e-12)
+    np.testing.assert_allclose(end, s[0], rtol=tol.exact64)
     tt = np.linspace(0, 1 / 144, 20001)
     np.testing.assert_allclose(c1, np.trapezoid(np.exp(-tt / 4e-3), tt) * 144, rtol=1e-6)
     np.testing.assert_allclose(c2, np.trapezoid(np.exp(-2 * tt / 4e-3), tt) * 144, rtol=1e-6)
@@ -337,7 +343,7 @@ def test_drjit_backend_matches_numpy_reference(rng, params, case):
     got = simulate(m, eyes, disp, model=model, params=p, backend="llvm")
     assert got.dtype == np.float32 and got.shape == ref.shape
     assert ref.std() > 0.05                                      # a non-trivial picture
-    np.testing.assert_allclose(got, ref, rtol=1e-4, atol=2e-6)
+    np.testing.assert_allclose(got, ref, rtol=tol.backend_rel, atol=tol.backend_abs)
 
 
 def test_unknown_backend_is_named(rng, display, two_eyes, params):
