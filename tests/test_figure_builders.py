@@ -106,8 +106,8 @@ def test_depth_builder_trends(tmp_path):
     """Paper Fig. 7's trends on a tiny case (the full check is slow-only, test_figures_quick):
     tracked rank 4 stays above 30 dB from 50 cm behind to 25 cm in front of the display, the
     tracked display beats the conventional one by > 1 dB at every depth and rank (least: 2.3 dB,
-    rank 1 at 0 cm), rank 4 beats rank 1, and
-    each curve peaks with the scene at the display (0 cm) and is > 2 dB lower 50 cm behind it.
+    rank 1 at 0 cm), rank 4 beats rank 1, and each curve peaks with the scene at the display
+    (0 cm) and is > 2 dB lower 50 cm behind it.
     The dB margins are physics bounds of this case (measured: tracked rank 4 39.5 / 44.6 / 43.9 dB,
     conventional rank 4 29.2 / 38.8 / 31.3 dB), not precision tolerances."""
     raw = {"figure": "depth", **TINY_BASE, "factorize": {"iterations": 12, "beta_paper": 0.5},

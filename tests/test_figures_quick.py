@@ -1,6 +1,9 @@
 """``lfsim figures --quick`` end to end (slow): outputs exist, numbers are finite, and the paper's
 trends hold — tracked PSNR rises with rank with diminishing returns; conventional PSNR falls as
 the FOV widens while tracked stays flat; tracked rank >= 4 stays above 30 dB over the depth range.
+Cheap versions of the same trends, on tiny synthetic cases, run in the default suite
+(tests/test_figure_builders.py: ``test_rank_builder_psnr_rises_with_rank_with_diminishing_returns``,
+``test_fov_builder_conventional_falls_tracked_flat``, ``test_depth_builder_trends``).
 """
 
 from __future__ import annotations
