@@ -88,6 +88,28 @@ def test_depth_builder_rows(tmp_path):
     kept = [c for c in depth.cases(exp) if "keep" in c]
     assert [(c["mode"], c["factorize"]["rank"], c["scene"]["depth_offset_cm"]) for c in kept] == [
         ("tracked", 2, 0.0), ("conventional", 2, 0.0)]
+    # the thumbnails compare like with like: target, tracked and conventional all at the tracked
+    # left eye; the conventional view re-rendered there equals an independent reconstruction
+    from lfsim.evaluation.cases import case_display, case_eyes, run_case
+    from lfsim.factorization import reconstruct
+
+    results = [run_case(c) for c in depth.cases(exp)]
+    images, notes = depth.shown_views(exp, results)
+    assert sorted(images) == [("conventional", 5.0), ("target", 5.0), ("tracked", 5.0)]
+    conv_case = kept[1]
+    left = case_eyes(kept[0])[1][:1]
+    x = results[depth.cases(exp).index(conv_case)]
+    from lfsim.masks import Masks
+
+    disp = case_display(conv_case)
+    m = Masks(front=x["arrays"]["front"], rear=x["arrays"]["rear"], display=disp, eyes=x["arrays"]["eval_eyes"], beta=x["beta"])
+    want = np.asarray(reconstruct(m, left, disp))[0] / x["beta"]
+    np.testing.assert_allclose(images[("conventional", 5.0)], want, rtol=1e-5, atol=1e-6)
+    from lfsim.evaluation.cases import case_targets
+
+    np.testing.assert_allclose(images[("target", 5.0)], case_targets(kept[0]["scene"], left, disp)[0], atol=1e-6)
+    assert "same eye" in notes[("conventional", 5.0)] and "left eye" in notes[("tracked", 5.0)]
+    assert "all at the tracked viewer's left eye" in rec["caption"]
 
 
 def test_patterns_builder_rows(tmp_path):
@@ -169,8 +191,33 @@ def test_panel_builder_rows(tmp_path):
     # a TN panel seen 35 cm right and 15 cm up is darker and no longer uniform
     assert off["mean_luminance_rel"] < 0.9 and off["luminance_nonuniformity"] > 0.1
     assert off["rms_error_vs_on_axis_after_brightness_match"] > 0.01
+    # the caption states what the numbers show (direction and values), not a hoped-for effect
+    cap = json.loads((tmp_path / "pn.json").read_text())["caption"]
+    for key in ("luminance_nonuniformity", "rms_error_vs_on_axis_after_brightness_match"):
+        word = "falls" if cor[key] < off[key] else "rises"
+        assert f"{word} from {off[key]:.3g} to {cor[key]:.3g}" in cap, key
+    evens = cor["luminance_nonuniformity"] < off["luminance_nonuniformity"]
+    assert ("does not even out" in cap) != evens
     # one fitted correction (a, b in degrees) for every view
     assert len({(r["correction_a_deg"], r["correction_b_deg"]) for r in rows}) == 1 and on["correction_a_deg"] > 0
+
+
+def test_weights_caption_counts_are_the_drawn_ones(tmp_path):
+    """Fig. 2: the caption's view counts come from the drawn matrices (the quick run draws 20×20)."""
+    import re
+
+    from lfsim.evaluation.config import load_experiment
+
+    exp = load_experiment("fig2", quick=True)
+    exp.config["sweep"]["resolution"] = [20, 20]            # tiny: W of a 20×20 display
+    run_experiment(exp, RunContext(out=tmp_path, progress=False, inline=True))
+    rec = json.loads((tmp_path / "fig2.json").read_text())
+    conv = rec["rows"][0]
+    assert conv["views"] == 20 * 20
+    m = re.search(r"Conventional: (\d+)×(\d+) = (\d+) views", rec["caption"])
+    assert m and (int(m[1]), int(m[2]), int(m[3])) == (20, 20, conv["views"])
+    assert "40×40" not in rec["caption"]
+    assert f"tracked: {rec['rows'][1]['views']} and {rec['rows'][2]['views']} views" in rec["caption"]
 
 
 def test_stability_builder_rows_and_table(tmp_path):
@@ -178,14 +225,26 @@ def test_stability_builder_rows_and_table(tmp_path):
            "sweep": {"seeds": [0, 1], "cases": [
                {"label": "baseline"},
                {"label": "moving", "mode": "sequence", "sequence": {"frames": 3, "k": 1, "cold_iterations": 3}}]}}
-    _, rec = _run(raw, tmp_path, "st")
+    exp, rec = _run(raw, tmp_path, "st")
     base, seq = rec["rows"]
     assert base["case"] == "baseline" and base["seeds"] == 2 and base["nonfinite"] is False
     assert base["seed_spread_db"] >= 0.0 and base["flicker"] is None
     assert seq["case"] == "moving" and seq["energy_increase"] is None and seq["flicker"] >= 0.0
     md = (tmp_path / "st.md").read_text().splitlines()
-    assert md[0] == "| case | nonfinite | energy_increase | stall | psnr_db | seed_spread_db | flicker |"
+    assert md[0] == ("| case | nonfinite | energy_increase | stall | psnr_db | PSNR loss vs. baseline (dB) | "
+                     "seed_spread_db | flicker (max over swaps) | flicker (mean over swaps) |")
     assert md[2].startswith("| baseline | no |") and md[3].startswith("| moving | no | – | – |")
+    # the flicker columns hold what their headers say: recompute the sequence's per-swap flicker
+    from lfsim.evaluation.cases import run_case
+    from lfsim.evaluation.families import stability
+
+    fl = np.asarray(run_case(stability.cases(exp)[-1])["flicker"], float)
+    assert fl.size == 2 and seq["flicker_mean"] == pytest.approx(float(np.mean(fl)))
+    assert seq["flicker"] == pytest.approx(float(np.max(fl)))
+    cells = [c.strip() for c in md[3].strip("|").split("|")]
+    assert float(cells[-1]) == pytest.approx(np.mean(fl), rel=5e-3) and float(cells[-2]) == pytest.approx(np.max(fl), rel=5e-3)
+    # the loss column: the baseline's own loss is 0
+    assert base["psnr_loss_db"] == 0.0
 
 
 # ----------------------------------------------------------------------------- --workers

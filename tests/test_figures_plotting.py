@@ -129,3 +129,64 @@ def test_speed_tracking_stability(tmp_path):
     status = ax.images[0].get_array()
     np.testing.assert_array_equal(np.asarray(status), [[0, 0, 0, 0], [1, 1, 1, 1]])
     _saved(fig, tmp_path, "stab")
+
+
+# ----------------------------------------------------------------------------- figure repairs (issue 13)
+def test_rank_curves_that_coincide_stay_distinguishable():
+    """Fig. 6(a): identical curves get their own marker and line style (and a small x offset)."""
+    same = [30.0, 34.0, 36.0]
+    fig, ax = plot_psnr_vs_rank([1, 2, 3], {"a": same, "b": same, "c": same}, threshold_db=None)
+    lines = ax.lines[:3]
+    assert len({ln.get_marker() for ln in lines}) == 3 and len({ln.get_linestyle() for ln in lines}) == 3
+    for ln in lines:
+        np.testing.assert_array_equal(ln.get_ydata(), same)            # the numbers are not moved
+        assert np.max(np.abs(np.asarray(ln.get_xdata()) - [1, 2, 3])) <= 0.15
+    assert len({tuple(ln.get_xdata()) for ln in lines}) == 3
+
+
+def test_depth_legend_colours_distinct_and_by_family():
+    """Fig. 7: the 12 legend entries have 12 colours; tracked blue-ish, conventional orange-ish;
+    darker = higher rank inside a family."""
+    from matplotlib.colors import to_rgb
+
+    ranks = [1, 2, 3, 4, 6, 8]
+    series = {(m, r): [30.0 + r, 31.0 + r] for m in ("tracked", "conventional") for r in ranks}
+    fig, ax = plot_psnr_vs_depth([-10, 10], series, threshold_db=None)
+    handles, labels = ax.get_legend_handles_labels()
+    cols = {lab: to_rgb(h.get_color()) for h, lab in zip(handles, labels)}
+    assert len(cols) == 12 and len(set(cols.values())) == 12
+    for lab, (r, g, b) in cols.items():
+        assert (b > r) if lab.startswith("tracked") else (r > b), (lab, (r, g, b))
+    for m in ("tracked", "conventional"):
+        light = [sum(cols[f"{m}, T = {r}"]) for r in ranks]
+        assert np.all(np.diff(light) < 0), (m, light)
+
+
+def test_speed_legend_is_one_figure_legend_and_rung_axis_whole_decades():
+    from lfsim.plotting.speed import rung_axis_limits
+
+    runs = [{"label": f"m{i}", "seconds": [0.1, 0.2], "iteration": [1, 2], "psnr_db": [20, 21]} for i in range(8)]
+    rungs = [{"model": "ideal", "seconds": 0.004, "psnr_db": 30.0}, {"model": "tn", "seconds": 0.35, "psnr_db": 27.0}]
+    fig, axes = plot_speed_accuracy(runs, rungs=rungs)
+    assert all(a.get_legend() is None for a in axes)
+    assert len(fig.legends) == 1 and len(fig.legends[0].get_texts()) == 8
+    assert min(t.get_fontsize() for t in fig.legends[0].get_texts()) >= 8
+    lo, hi = axes[2].get_ylim()
+    assert axes[2].get_yscale() == "log" and (lo, hi) == pytest.approx((1e-4, 1.0))
+    assert rung_axis_limits([0.004, 0.35]) == pytest.approx((1e-4, 1.0))
+    assert rung_axis_limits([1.0, 10.0]) == pytest.approx((0.1, 100.0))
+
+
+def test_stability_psnr_colour_from_relative_loss():
+    """A 26 dB loss is red although 32 dB is above the 30 dB floor; a small loss stays green."""
+    from lfsim.plotting.stability import status_of
+
+    assert status_of("psnr_db", 32.0, {"psnr_loss_db": 26.0}) == 1.0
+    assert status_of("psnr_db", 32.0, {"psnr_loss_db": 2.0}) == 0.0
+    assert status_of("psnr_db", 25.0, {"psnr_loss_db": 0.0}) == 1.0
+    assert status_of("psnr_db", 32.0) == 0.0
+    rows = [{"case": "baseline", "psnr_db": 58.0, "psnr_loss_db": 0.0},
+            {"case": "lossy", "psnr_db": 32.0, "psnr_loss_db": 26.0}]
+    fig, ax = plot_failure_map(rows, ["psnr_db", "psnr_loss_db"])
+    np.testing.assert_array_equal(np.asarray(ax.images[0].get_array()), [[0, 0], [1, 1]])
+    assert "max" in plot_failure_map(rows)[1].get_xticklabels()[-1].get_text()      # flicker label says max

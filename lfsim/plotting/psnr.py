@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .style import new_figure, series_colors, to_srgb
+from .style import LINESTYLES, MARKERS, family_colors, new_figure, series_colors, to_srgb
 
-__all__ = ["plot_psnr_vs_rank", "plot_psnr_vs_fov", "plot_psnr_vs_depth"]
+__all__ = ["plot_psnr_vs_rank", "plot_psnr_vs_fov", "plot_psnr_vs_depth", "depth_colors", "MODE_FAMILIES"]
 
 
 def _finite(y):
@@ -29,15 +29,23 @@ def plot_psnr_vs_rank(ranks, series: dict, *, title: str = "", threshold_db: flo
         Draw the paper's reference level (36 dB for two views at rank > 3).
     """
     fig, ax = new_figure(size=(6.4, 4.4))
-    for (label, y), c in zip(series.items(), series_colors(len(series))):
-        ax.plot(ranks, _finite(y), "o-", color=c, label=label, lw=1.6, ms=4)
+    n = len(series)
+    # curves that coincide (e.g. the ideal-stack configurations) must not hide each other: each
+    # series has its own marker and line style, hollow markers, and a small horizontal offset
+    # (±0.15 rank at most; the plotted PSNRs are the given numbers)
+    step = min(0.06, 0.3 / max(1, n - 1))
+    for i, ((label, y), c) in enumerate(zip(series.items(), series_colors(n))):
+        dx = step * (i - (n - 1) / 2)
+        ax.plot(np.asarray(ranks, float) + dx, _finite(y), ls=LINESTYLES[i % len(LINESTYLES)],
+                marker=MARKERS[i % len(MARKERS)], mfc="none", mew=1.2, color=c, label=label, lw=1.4, ms=5.5)
     if threshold_db is not None:
         ax.axhline(threshold_db, color="0.5", ls=":", lw=1, label=f"{threshold_db:g} dB (paper: 2 views, T > 3)")
     ax.set_xlabel("rank T (time-multiplexed sub-frames)")
     ax.set_ylabel("PSNR (dB)")
     ax.set_xticks(list(ranks))
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="lower right", title="points offset ±0.15 in rank so coinciding curves stay visible"
+              if n > 1 else None, title_fontsize=6)
     if title:
         ax.set_title(title, fontsize=10)
     return fig, ax
@@ -72,8 +80,29 @@ def plot_psnr_vs_fov(fovs_deg, conventional, tracked, *, views=None, title: str 
     return fig, ax
 
 
+#: Colour family (matplotlib sequential map) per display mode in Fig. 7: tracked blue, conventional orange.
+MODE_FAMILIES = {"tracked": "Blues", "conventional": "Oranges"}
+
+
+def depth_colors(series: dict) -> dict:
+    """Colour per (mode, rank) key of ``series``: the mode picks the colour family
+    (:data:`MODE_FAMILIES`), the rank the lightness inside it (darker = higher rank)."""
+    ranks = sorted({r for _, r in series})
+    out = {}
+    for m in sorted({m for m, _ in series}):
+        cols = family_colors(len(ranks), MODE_FAMILIES.get(m, "Greys"))
+        out.update({(m, r): c for r, c in zip(ranks, cols) if (m, r) in series})
+    return out
+
+
+def _image_rows(images: dict) -> list[str]:
+    """Row order of the image strip: target, tracked, conventional, then any other."""
+    order = {"target": 0, "tracked": 1, "conventional": 2}
+    return sorted({m for m, _ in images}, key=lambda m: (order.get(m, 3), m))
+
+
 def plot_psnr_vs_depth(offsets_cm, series: dict, *, images: dict | None = None, title: str = "",
-                       threshold_db: float | None = 30.0):
+                       threshold_db: float | None = 30.0, image_notes: dict | None = None):
     """Fig. 7: PSNR (dB) vs. scene depth offset, per mode and rank, with perceived views.
 
     Parameters
@@ -82,8 +111,12 @@ def plot_psnr_vs_depth(offsets_cm, series: dict, *, images: dict | None = None, 
         Scene centre relative to the display centre, cm (+ toward the viewer).
     series : dict (mode, rank) -> (D,) float
         ``mode`` is ``"tracked"`` or ``"conventional"``.
-    images : dict (mode, offset_cm) -> (H, W, 3) float linear, optional
-        Perceived views (brightness-normalised) shown in a strip under the chart: Fig. 7(c), (d).
+    images : dict (row, offset_cm) -> (H, W, 3) float linear, optional
+        Views shown in a strip under the chart (Fig. 7(c), (d)), one row per ``row`` name:
+        ``"target"`` first, then ``"tracked"``, ``"conventional"`` (perceived views ÷ β, all at
+        the same eye so that they compare like with like).
+    image_notes : dict (row, offset_cm) -> str, optional
+        A second title line per image (e.g. its PSNR).
     """
     modes = sorted({m for m, _ in series}, key=lambda m: m != "conventional")
     depths_img = sorted({d for _, d in images}) if images else []
@@ -94,14 +127,14 @@ def plot_psnr_vs_depth(offsets_cm, series: dict, *, images: dict | None = None, 
     gs = fig.add_gridspec(1 + nrow_img, max(1, len(depths_img)), height_ratios=[3.0] + [1.2] * nrow_img)
     ax = fig.add_subplot(gs[0, :])
     styles = {"tracked": "-", "conventional": "--"}
-    markers = {"tracked": "o", "conventional": "s"}
     ranks = sorted({r for _, r in series})
-    colors = dict(zip(ranks, series_colors(len(ranks))))
+    colors = depth_colors(series)
     for m in modes:
-        for r in ranks:
+        for i, r in enumerate(ranks):
             if (m, r) in series:
-                ax.plot(offsets_cm, _finite(series[(m, r)]), styles.get(m, "-"), marker=markers.get(m, "o"),
-                        color=colors[r], ms=3.5, lw=1.4, label=f"{m}, T = {r}")
+                ax.plot(offsets_cm, _finite(series[(m, r)]), styles.get(m, "-"), marker=MARKERS[i % len(MARKERS)],
+                        mfc="none" if m == "conventional" else colors[(m, r)], color=colors[(m, r)], ms=4, lw=1.4,
+                        label=f"{m}, T = {r}")
     if threshold_db is not None:
         ax.axhline(threshold_db, color="0.5", ls=":", lw=1, label=f"{threshold_db:g} dB")
     ax.set_xlabel("scene centre relative to the display centre (cm, + toward the viewer)")
@@ -111,12 +144,13 @@ def plot_psnr_vs_depth(offsets_cm, series: dict, *, images: dict | None = None, 
     if title:
         ax.set_title(title, fontsize=10)
     if images:
-        for i, m in enumerate(sorted({m for m, _ in images}, key=lambda m: m != "conventional")):
+        for i, m in enumerate(_image_rows(images)):
             for j, d in enumerate(depths_img):
                 a = fig.add_subplot(gs[1 + i, j])
                 if (m, d) in images:
                     a.imshow(to_srgb(images[(m, d)]), interpolation="nearest")
                 a.set_xticks([])
                 a.set_yticks([])
-                a.set_title(f"{m}, scene centre {d:+g} cm", fontsize=7)
+                note = (image_notes or {}).get((m, d), "")
+                a.set_title(f"{m}, scene centre {d:+g} cm" + (f"\n{note}" if note else ""), fontsize=7)
     return fig, ax

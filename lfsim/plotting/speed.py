@@ -6,7 +6,18 @@ import numpy as np
 
 from .style import new_figure, series_colors
 
-__all__ = ["plot_speed_accuracy"]
+__all__ = ["plot_speed_accuracy", "rung_axis_limits"]
+
+
+def rung_axis_limits(seconds) -> tuple[float, float]:
+    """Log-axis limits (s) on whole decades that contain every finite positive time in ``seconds``
+    (from the decade below the smallest to the decade above the largest, so that no value or its
+    label sits on the axis edge)."""
+    s = np.asarray(seconds, float)
+    s = s[np.isfinite(s) & (s > 0)]
+    if not s.size:
+        return 1e-3, 1.0
+    return 10.0 ** (np.floor(np.log10(s.min())) - 1), 10.0 ** (np.floor(np.log10(s.max())) + 1)
 
 
 def plot_speed_accuracy(runs, *, pareto=None, rungs=None, title: str = ""):
@@ -43,21 +54,28 @@ def plot_speed_accuracy(runs, *, pareto=None, rungs=None, title: str = ""):
     for a in axes[:2]:
         a.set_ylabel("PSNR (dB)")
         a.grid(alpha=0.3, which="both")
-    axes[0].legend(fontsize=6, loc="lower right")
-    if len(runs) > 6:
-        axes[0].get_legend().remove()
-        axes[1].legend(*axes[0].get_legend_handles_labels(), fontsize=5.5, loc="lower right", ncol=2)
+    # one legend for the whole figure, under the panels, at a readable size
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(4, max(1, len(labels))), fontsize=8,
+               frameon=False)
     if rungs:
         a = axes[2]
         names = [r["model"] for r in rungs]
-        secs = [r["seconds"] for r in rungs]
-        bars = a.bar(names, secs, color="tab:gray")
+        secs = np.asarray([r["seconds"] for r in rungs], float)
+        lo, hi = rung_axis_limits(secs)
+        # points on whole decades (bars on a log axis would start at an arbitrary bottom)
+        a.vlines(range(len(names)), lo, secs, color="tab:gray", lw=6, alpha=0.6)
+        a.plot(range(len(names)), secs, "o", color="k", ms=4)
+        a.set_xticks(range(len(names)), names)
         a.set_yscale("log")
+        a.set_ylim(lo, hi)
+        a.set_xlim(-0.6, len(names) - 0.4)
         a.set_ylabel("time to simulate the perceived views (s)")
         a.set_xlabel("stack model rung")
-        for b, r in zip(bars, rungs):
-            a.annotate(f"{r['psnr_db']:.1f} dB", (b.get_x() + b.get_width() / 2, b.get_height()),
-                       textcoords="offset points", xytext=(0, 3), ha="center", fontsize=7)
+        a.grid(alpha=0.3, which="major", axis="y")
+        for i, r in enumerate(rungs):
+            a.annotate(f"{r['psnr_db']:.1f} dB", (i, r["seconds"]), textcoords="offset points", xytext=(0, 5),
+                       ha="center", fontsize=7)
         a.set_title("model-rung cost (label: PSNR through that rung)", fontsize=8)
     if title:
         fig.suptitle(title, fontsize=10)

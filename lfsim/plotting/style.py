@@ -12,7 +12,12 @@ import numpy as np
 
 from .._files import atomic_path
 
-__all__ = ["new_figure", "add_caption", "save_figure", "to_srgb", "NATIVE_PITCH_NOTE", "series_colors"]
+__all__ = ["new_figure", "add_caption", "save_figure", "to_srgb", "NATIVE_PITCH_NOTE", "series_colors",
+           "family_colors", "MARKERS", "LINESTYLES"]
+
+#: Marker and line-style cycles for series that may overlap (each series gets its own pair).
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+LINESTYLES = ("-", "--", "-.", ":")
 
 #: Sentence every caption carries (DESIGN.md §2: crops keep the physics, downsampling does not).
 NATIVE_PITCH_NOTE = "native-pitch crop of the 1920×1080 prototype panel (pp = 0.311 mm, d = 3.3 cm), not downsampled"
@@ -47,6 +52,15 @@ def series_colors(n: int):
 
     cmap = colormaps["viridis"]
     return [cmap(0.9 * i / max(1, n - 1)) for i in range(n)]
+
+
+def family_colors(n: int, family: str):
+    """``n`` colours of one hue family (a matplotlib sequential map, e.g. ``"Blues"``), light to
+    dark: rank a series by lightness inside a family (tracked vs. conventional by family)."""
+    from matplotlib import colormaps
+
+    cmap = colormaps[family]
+    return [cmap(0.45 + 0.5 * i / max(1, n - 1)) if n > 1 else cmap(0.75) for i in range(n)]
 
 
 def save_figure(fig, stem, *, formats=("png", "svg"), dpi: int = 150) -> list[Path]:

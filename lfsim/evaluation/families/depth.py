@@ -5,8 +5,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..cases import base_case, conventional_views_for_fov
-from ..config import Conventional, Experiment, Scene, Section
+from ..config import Conventional, Experiment, Scene, Section, Stack
 from ._common import brightness_note, caption as std_caption, sweep_of, with_sections
 
 #: The conventional display when the experiment has no ``[conventional]`` table: 10°, the views
@@ -59,7 +61,8 @@ def cases(exp: Experiment) -> list[dict]:
         if mode == "conventional":
             c["conventional"] = _conventional_table(exp)
         if r == sw.show_rank and any(abs(d - s) < 1e-9 for s in sw.show):
-            c["keep"] = ["perceived"]
+            # conventional: its masks too, to show them at the tracked viewer's left eye
+            c["keep"] = ["perceived"] if mode == "tracked" else ["perceived", "masks"]
         out.append(c)
     return out
 
@@ -71,18 +74,56 @@ def rows(exp: Experiment, results: list[dict]) -> list[dict]:
             for (mode, r, d), x in zip(_index(exp), results)]
 
 
+def shown_views(exp: Experiment, results: list[dict]):
+    """The image strip: per shown depth the target, the tracked and the conventional perceived view
+    (÷β), all at the tracked viewer's left eye; returns ``(images, notes)`` keyed ``(row, depth)``.
+
+    The conventional display is optimised for its view grid and does not know where the viewer
+    is; its masks are re-rendered (same stack rung) at the tracked case's left eye, so both
+    displays are compared at the same eye position, against the same target.
+    """
+    from ...masks import Masks
+    from ..cases import case_display, perceive, score
+
+    images, notes = {}, {}
+    by = {(m, r, d): (c, x) for (m, r, d), c, x in zip(_index(exp), cases(exp), results)}
+    rank = sweep_of(Sweep, exp).show_rank
+    for d in sweep_of(Sweep, exp).show:
+        hit = [k for k in by if k[0] == "tracked" and k[1] == rank and abs(k[2] - d) < 1e-9]
+        if not hit:
+            continue
+        ct, xt = by[hit[0]]
+        if "arrays" not in xt:
+            continue
+        eye = np.asarray(xt["arrays"]["eval_eyes"][:1], float)
+        target = xt["arrays"]["targets"][0]
+        images[("target", d)] = target
+        notes[("target", d)] = "left eye"
+        images[("tracked", d)] = xt["arrays"]["perceived"][0] / xt["beta"]
+        notes[("tracked", d)] = f"left eye, {xt['psnr_views_db'][0]:.1f} dB"
+        cc, xc = by.get(("conventional", rank, hit[0][2]), (None, None))
+        if xc is None or "front" not in xc.get("arrays", {}):
+            continue
+        display = case_display(cc)
+        masks = Masks(front=xc["arrays"]["front"], rear=xc["arrays"]["rear"], display=display,
+                      eyes=np.asarray(xc["arrays"]["eval_eyes"], float), beta=xc["beta"], method="stored")
+        model = Stack.of(cc.get("stack")).model
+        seen = perceive(masks, eye, display, model)
+        images[("conventional", d)] = seen[0] / xc["beta"]
+        p = score(seen, target[None], eye, display, xc["beta"])[0]
+        notes[("conventional", d)] = f"same eye, {p:.1f} dB"
+    return images, notes
+
+
 def plot(exp: Experiment, rows: list[dict], results: list[dict]):
     from ...plotting.psnr import plot_psnr_vs_depth
 
-    series, images = {}, {}
+    series = {}
     for (mode, r, d), x in zip(_index(exp), results):
         series.setdefault((mode, r), []).append(x["psnr_db"])
-        if "arrays" in x:
-            # the view nearest the centre: tracked left eye / conventional middle view
-            k = 0 if mode == "tracked" else x["arrays"]["perceived"].shape[0] // 2
-            images[(mode, d)] = x["arrays"]["perceived"][k] / x["beta"]
+    images, notes = shown_views(exp, results)
     fig, _ = plot_psnr_vs_depth(list(sweep_of(Sweep, exp).depth_offsets_cm), series, images=images,
-                                title=exp.title or "PSNR vs. scene depth")
+                                image_notes=notes, title=exp.title or "PSNR vs. scene depth")
     return fig
 
 
@@ -90,5 +131,8 @@ def caption(exp: Experiment, rows: list[dict], results: list[dict]) -> str:
     conv = Conventional.of(_conventional_table(exp))
     extra = (f"Depth offset = z of the scene centre (scene centre {_center(exp):+g} cm at parameter 0). "
              f"Conventional: {conv.views} views over {conv.fov_deg}°; tracked: 2 eyes. "
-             f"Images: perceived views (÷β) at rank {sweep_of(Sweep, exp).show_rank}. {brightness_note(results)}")
+             f"Images at rank {sweep_of(Sweep, exp).show_rank}: the target, and the perceived views (÷β) of the tracked "
+             f"and the conventional display, all at the tracked viewer's left eye (the conventional masks, optimised "
+             f"for their view grid, re-rendered there); dB under each image: PSNR of that view. Colours: tracked blue, "
+             f"conventional orange, darker = higher rank. {brightness_note(results)}")
     return std_caption(exp, extra)

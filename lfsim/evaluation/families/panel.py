@@ -88,5 +88,31 @@ def caption(exp: Experiment, rows: list[dict], results: list[dict]) -> str:
     extra = (f"One simulated TN panel (lfsim.stack), the whole 59.7 × 33.6 cm panel sampled at {w}×{h} (a single panel "
              f"has no inter-layer parallax, so coarse sampling is harmless here, unlike the dual-layer figures), seen "
              f"on-axis from 75 cm and from ({e[0]:g}, {e[1]:g}, {e[2]:g}) cm, before/after the paper's "
-             f"per-pixel correction β ∝ exp(θ²/a² + φ²/b²), a = {a:.0f}°, b = {b:.0f}° (fitted to the simulated panel).")
+             f"per-pixel correction β ∝ exp(θ²/a² + φ²/b²), a = {a:.0f}°, b = {b:.0f}° (fitted to the simulated panel). "
+             f"{correction_effect(rows)}")
     return (exp.caption + " " + extra).strip()
+
+
+def correction_effect(rows: list[dict]) -> str:
+    """What the CSV shows the correction does (off-axis before vs. after), in words and numbers.
+
+    Non-uniformity = std/mean of the luminance ratio to the on-axis view (Rec. 709 Y); rms error
+    = of the brightness-matched image against the on-axis view (linear RGB).
+    """
+    by = {r["view"]: r for r in rows}
+    off, cor = by.get("off-axis"), by.get("off-axis corrected")
+    if off is None or cor is None:
+        return ""
+
+    def change(key):
+        a, b = off[key], cor[key]
+        return f"{'falls' if b < a else 'rises' if b > a else 'stays'} from {a:.3g} to {b:.3g}"
+
+    verdict = ("so the correction evens out the off-axis brightness" if
+               cor["luminance_nonuniformity"] < off["luminance_nonuniformity"] and
+               cor["rms_error_vs_on_axis_after_brightness_match"] < off["rms_error_vs_on_axis_after_brightness_match"]
+               else "so on this simulated panel the correction does not even out the off-axis brightness")
+    return (f"Measured (CSV): with the correction the mean luminance relative to on-axis {change('mean_luminance_rel')}, "
+            f"the luminance non-uniformity (std/mean of the ratio to on-axis) {change('luminance_nonuniformity')} and the "
+            f"rms error against the on-axis view after brightness matching "
+            f"{change('rms_error_vs_on_axis_after_brightness_match')}, {verdict}.")

@@ -11,6 +11,9 @@ from ..cases import base_case
 from ..config import Experiment, Section
 from ._common import brightness_note, caption as std_caption, sweep_of, with_sections
 
+#: Version of the rung-cost measurement (in the case key, so that a change re-measures).
+RUNG_COST_VERSION = 2
+
 #: The display window when neither ``sweep.crops`` nor ``[display] crop`` gives one (W, H px).
 DEFAULT_CROP = [240, 135]
 
@@ -65,7 +68,9 @@ def cases(exp: Experiment) -> list[dict]:
            for m, r, cr in _index(exp)]
     models = sweep_of(Sweep, exp).models
     if models:
-        out.append(with_sections(base, kind="rung_cost", models=list(models)))
+        # ``cost_version`` is part of the case key: results stored before it (timed while the
+        # ideal rung was numpy) are not reused, the rung costs are measured again
+        out.append(with_sections(base, kind="rung_cost", models=list(models), cost_version=RUNG_COST_VERSION))
     return out
 
 
@@ -119,11 +124,20 @@ def plot(exp: Experiment, rows: list[dict], results: list[dict]):
     return fig
 
 
+def _rung_note(exp: Experiment, results: list[dict]) -> str:
+    rungs = _rungs(exp, results)
+    if not rungs:
+        return ""
+    return ("Right: time to simulate the perceived views of one factorization through each stack model rung "
+            "(measured in this run after a warm-up call, log axis on whole decades). ")
+
+
 def caption(exp: Experiment, rows: list[dict], results: list[dict]) -> str:
     index = _index(exp)
     extra = ("Wall time on this machine's CPU (Dr.Jit LLVM backend), cumulative per iteration, after a 2-iteration "
              "warm-up run that compiles the kernels (compile time: CSV column compile_seconds). Stars: Pareto-optimal "
-             f"final states (no other run is both faster and better). {brightness_note(results[:len(index)])}")
+             f"final states (no other run is both faster and better). {_rung_note(exp, results)}"
+             f"{brightness_note(results[:len(index)])}")
     return std_caption(exp, extra, crops=sorted({c for _, _, c in index}), methods=_methods(exp))
 
 

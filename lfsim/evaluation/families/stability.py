@@ -13,7 +13,11 @@ from ..config import Experiment, Section
 from ._common import caption as std_caption, override_case, sweep_of, with_sections
 
 #: Columns of the Markdown table ``<out>/<name>.md``.
-MD_COLUMNS = ("case", "nonfinite", "energy_increase", "stall", "psnr_db", "seed_spread_db", "flicker")
+MD_COLUMNS = ("case", "nonfinite", "energy_increase", "stall", "psnr_db", "psnr_loss_db", "seed_spread_db",
+              "flicker", "flicker_mean")
+#: Markdown header of a column, where it differs from the row key.
+MD_HEADERS = {"flicker": "flicker (max over swaps)", "flicker_mean": "flicker (mean over swaps)",
+              "psnr_loss_db": "PSNR loss vs. baseline (dB)"}
 
 
 @dataclass(frozen=True)
@@ -93,7 +97,17 @@ def rows(exp: Experiment, results: list[dict]) -> list[dict]:
                     "seed_spread_db": spread, "flicker": None,
                     "psnr_gain_last_half_db": float(np.nanmean([d["psnr_gain_last_half_db"] for d in inds])),
                     "beta": rs[0]["beta"], "beta_paper": rs[0]["beta_paper"], "seeds": len(rs)})
-    return out
+    return with_loss(out)
+
+
+def with_loss(rows: list[dict]) -> list[dict]:
+    """Each row with ``psnr_loss_db`` = the first (baseline) case's PSNR minus its own (dB; None
+    where either is not finite)."""
+    base = rows[0]["psnr_db"] if rows else float("nan")
+    for r in rows:
+        p = r["psnr_db"]
+        r["psnr_loss_db"] = (float(base - p) if p is not None and np.isfinite(p) and np.isfinite(base) else None)
+    return rows
 
 
 def plot(exp: Experiment, rows: list[dict], results: list[dict]):
@@ -104,14 +118,17 @@ def plot(exp: Experiment, rows: list[dict], results: list[dict]):
 
 
 def caption(exp: Experiment, rows: list[dict], results: list[dict]) -> str:
+    from ...plotting.stability import LOSS_DB
+
     seeds = list(sweep_of(Sweep, exp).seeds)
     extra = (f"Red: failing (NaN/Inf; relative energy rise > 1e-4 between iterations; PSNR gain < 0.05 dB over the "
              f"last half of the iterations while below 30 dB; PSNR < 30 dB; seed-to-seed spread > 0.5 dB over seeds "
-             f"{seeds}; max flicker at a mask swap > 0.02 of β). Grey '–': not applicable.")
+             f"{seeds}; max flicker at a mask swap > 0.02 of β). The PSNR cell is also red when the PSNR is more than "
+             f"{LOSS_DB:g} dB below the first (baseline) case's, whatever its absolute value. Grey '–': not applicable.")
     return std_caption(exp, extra)
 
 
-def markdown_table(rows, cols=MD_COLUMNS) -> str:
+def markdown_table(rows, cols=MD_COLUMNS, headers=MD_HEADERS) -> str:
     """``rows`` as a Markdown table (``–`` for not applicable, yes/no, 3 significant digits)."""
     def fmt(v):
         if v is None:
@@ -122,7 +139,7 @@ def markdown_table(rows, cols=MD_COLUMNS) -> str:
             return "nan" if math.isnan(v) else f"{v:.3g}"
         return str(v)
 
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines = ["| " + " | ".join(headers.get(c, c) for c in cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(fmt(r.get(c)) for c in cols) + " |" for r in rows]
     return "\n".join(lines) + "\n"
 

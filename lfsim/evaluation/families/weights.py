@@ -73,7 +73,14 @@ def plot(exp: Experiment, rows: list[dict], results: list[dict]):
 
 def caption(exp: Experiment, rows: list[dict], results: list[dict]) -> str:
     w, h = sweep_of(Sweep, exp).resolution
-    extra = (f"Display {w}×{h} px, a native-pitch crop of the prototype panel; rows of W = rear pixels, columns = front "
+    conv = _conventional(exp)
+    # the counts come from the drawn matrices (not from the experiment file's prose)
+    tracked = results[1:]
+    views = " and ".join(str(p["views"]) for p in tracked)
+    nzs = ", ".join(f"{p['nz']:,}" for p in tracked)
+    drawn = (f"Conventional: {conv.views}×{conv.vviews} = {results[0]['views']} views over {conv.fov_deg:g}°×"
+             f"{conv.vfov_deg:g}° (nz = {results[0]['nz']:,}); tracked: {views} views (nz = {nzs}). ")
+    extra = (f"{drawn}Display {w}×{h} px, a native-pitch crop of the prototype panel; rows of W = rear pixels, columns = front "
              f"pixels; a ray constrains the pair of pixels it crosses (nearest pixel per layer). Viewer distance "
              f"{exp.viewer.distance_cm / 100.0 * 100:g} cm.")
     return (exp.caption + " " + extra).strip()
