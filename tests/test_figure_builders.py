@@ -262,3 +262,94 @@ def test_workers_two_gives_the_rows_of_workers_one(tmp_path):
     _, one = _run(raw, tmp_path / "w1", "r", inline=False, workers=1)
     _, two = _run(raw, tmp_path / "w2", "r", inline=False, workers=2)
     assert len(one["rows"]) == 4 and _numbers(two["rows"]) == _numbers(one["rows"])
+
+
+# ----------------------------------------------------------------------------- cone and viewers (--quick)
+@pytest.fixture(scope="module")
+def quick_cone_viewers(tmp_path_factory):
+    """``lfsim figures cone viewers --quick`` (tiny crops: seconds), outputs read back."""
+    from lfsim.cli import main
+
+    out = tmp_path_factory.mktemp("cone-viewers")
+    assert main(["figures", "cone", "viewers", "--quick", "--out", str(out), "--no-progress"]) == 0
+    return {n: json.loads((out / f"{n}.json").read_text()) for n in ("cone", "viewers")}
+
+
+def _curves(rows):
+    out = {}
+    for r in rows:
+        out.setdefault((r["grid"], r["radius_cm"]), []).append((r["offset_cm"], r["psnr_db"]))
+    return {k: np.asarray(sorted(v)) for k, v in out.items()}
+
+
+def test_cone_quick_psnr_falls_with_offset_and_wider_cone_flattens(quick_cone_viewers):
+    rec = quick_cone_viewers["cone"]
+    curves = _curves(rec["rows"])
+    exact = curves[(1, 0.0)]
+    assert exact[0, 0] == 0.0 and exact[-1, 0] == 1.5
+    p = exact[:, 1]
+    assert np.all(np.isfinite(p)) and np.all(np.diff(p) < 0.3), p          # falls with offset
+    assert p[0] - p[-1] > 10.0, p
+    # a wider cone flattens the curve: smaller loss from 0 to 1.5 cm, and better far from the eye
+    wide = curves[(3, 0.7)][:, 1]
+    assert (wide[0] - wide[-1]) < 0.5 * (p[0] - p[-1]) and wide[-1] > p[-1] + 3.0
+    assert (curves[(3, 0.7)][0, 1] - curves[(3, 0.7)][-1, 1]) < (curves[(3, 0.35)][0, 1] - curves[(3, 0.35)][-1, 1])
+    # at the exact eye the exact points win (nothing spent on the cone)
+    assert p[0] > max(c[0, 1] for k, c in curves.items() if k[0] > 1)
+    for r in rec["rows"]:
+        assert float(r["target_noise_psnr_db"]) == float("inf") and r["reference"] == "analytic"     # JSON: "inf"
+        assert r["points_per_eye"] == r["grid"] ** 2
+    cap = rec["caption"]
+    for words in ("analytic (noise-free) views", "linear light", "constrained rays", "Targets' own noise PSNR: inf"):
+        assert words in cap, words
+    assert rec["extra"]["free_cone_cm"] == pytest.approx(0.0311 * 75 / 3.3, rel=1e-3)
+
+
+def test_viewers_quick_psnr_falls_with_viewers(quick_cone_viewers):
+    rec = quick_cone_viewers["viewers"]
+    rows = rec["rows"]
+    for rank in {r["rank"] for r in rows}:
+        m = sorted({(r["viewers"], r["psnr_mean_db"]) for r in rows if r["rank"] == rank})
+        assert [n for n, _ in m] == [1, 2, 3, 4]
+        p = np.asarray([v for _, v in m])
+        assert np.all(np.diff(p) < 0) and p[0] - p[-1] > 5.0, (rank, p)
+    # per-viewer rows: n rows for n viewers, angles evenly over ±30°, mean = mean of the viewers
+    for n in (1, 2, 3, 4):
+        vs = [r for r in rows if r["viewers"] == n and r["rank"] == 4]
+        assert [r["viewer"] for r in vs] == list(range(1, n + 1)) and {r["eyes"] for r in vs} == {2 * n}
+        want = [0.0] if n == 1 else np.linspace(-30, 30, n)
+        assert [r["head_angle_deg"] for r in vs] == pytest.approx(want, abs=1e-6)
+    # a higher rank is better at every viewer count
+    hi = {r["viewers"]: r["psnr_mean_db"] for r in rows if r["rank"] == 8}
+    lo = {r["viewers"]: r["psnr_mean_db"] for r in rows if r["rank"] == 4}
+    assert all(hi[n] > lo[n] for n in lo)
+    assert all(float(r["target_noise_psnr_db"]) == float("inf") for r in rows)
+    assert "linear light" in rec["caption"] and "constrained rays" in rec["caption"] and "analytic" in rec["caption"]
+
+
+def test_knee_and_cone_grid_hand_values():
+    from lfsim.evaluation.cases import cone_grid, viewer_heads
+    from lfsim.evaluation.families.cone import knee_cm
+
+    # 40 → 38 → 34 dB at 0, 0.5, 1 cm: 3 dB below 40 is 37, reached a quarter of the way from 0.5 to 1
+    assert knee_cm([0.0, 0.5, 1.0], [40.0, 38.0, 34.0]) == pytest.approx(0.625)
+    assert knee_cm([0.0, 1.0], [40.0, 39.0]) == float("inf")
+    g = cone_grid([0.01, 0.0, 0.75], 0.002, 3)
+    assert g.shape == (9, 3) and np.allclose(g[4], [0.01, 0.0, 0.75]) and np.allclose(g[0], [0.008, -0.002, 0.75])
+    assert np.allclose(cone_grid([0.0, 0.0, 0.75], 0.01, 1), [[0.0, 0.0, 0.75]])
+    h = viewer_heads(3, 30.0, 75.0)
+    assert np.allclose(h[0], [-37.5, 0.0, 75.0 * np.cos(np.radians(30))]) and np.allclose(h[1], [0.0, 0.0, 75.0])
+
+
+def test_cone_bad_input_names_the_file():
+    raw = {"figure": "cone", **TINY_BASE, "sweep": {"cones": [{"grid": 0, "radius_cm": 0.3}]}}
+    exp = experiment_from_dict(raw, name="badcone", source="badcone.toml")
+    from lfsim.evaluation.families import cone
+
+    with pytest.raises(ValueError, match=r"badcone.*cones\[0\]\.grid.*>= 1"):
+        cone.cases(exp)
+    exp = experiment_from_dict({**raw, "sweep": {"cones": [{"grid": 3, "radius_cm": 0.0}]}}, name="badcone")
+    with pytest.raises(ValueError, match=r"radius_cm.*> 0 when grid > 1"):
+        cone.cases(exp)
+    with pytest.raises(ValueError, match=r"spread_deg"):
+        experiment_from_dict({"figure": "viewers", **TINY_BASE, "sweep": {"spread_deg": -1.0}}, name="v")

@@ -15,6 +15,17 @@ Case kinds (``case["kind"]``):
     frame and the flicker a viewer sees when the masks switch.
 ``"rung_cost"``
     One factorization, then the time and PSNR of every stack model rung.
+``"cone"``
+    The tracked display optimised at view cones (a ``g × g`` grid of half-width ``radius_cm``
+    around each eye; ``g = 1``: the exact eyes), scored against clean references at eyes
+    offset by ``offsets_cm`` in x (the paper's "free" view cone, §3.3).
+``"viewers"``
+    ``n`` tracked viewers (``2n`` eyes) spread over ``±spread_deg``, one factorization, PSNR
+    per viewer against clean references.
+
+The ``cone`` and ``viewers`` kinds score against a *clean* reference (:func:`clean_reference`):
+the analytic views for ``synthetic``/``constant`` targets, an independent render (own seed
+stream) for ``render``; they record ``target_noise_psnr_db`` (inf for analytic targets).
 
 All results carry ``psnr_db`` (mean over evaluation views), the β used (lfsim and paper
 convention) and the perceived brightness, and ``wall_s``.
@@ -30,7 +41,7 @@ import numpy as np
 
 from .config import Conventional, DisplayWindow, Evaluate, Factorize, Scene, Sequence, Stack, Viewer
 
-__all__ = ["run_case", "CASE_KINDS", "clean_scene", "SCENE_KEYS", "case_display", "case_eyes", "case_targets", "head_at_angle",
+__all__ = ["run_case", "CASE_KINDS", "clean_reference", "targets_with_noise", "cone_grid", "viewer_heads", "clean_scene", "SCENE_KEYS", "case_display", "case_eyes", "case_targets", "head_at_angle",
            "conventional_views_for_fov", "beta_of", "base_case"]
 
 
@@ -378,8 +389,137 @@ def rung_cost_case(case: dict) -> dict:
     return {"rungs": rows, "beta": beta, "beta_paper": beta_paper, "rank": rank}
 
 
+# ----------------------------------------------------------------------------- clean references
+#: Seed offset of the independent reference render (its own seed stream, never the targets').
+REFERENCE_SEED_OFFSET = 1_000_003
+
+
+def targets_with_noise(scene: dict, eyes, display) -> tuple[np.ndarray, float]:
+    """The factorization's targets ``(N, H, W, 3)`` and their own noise PSNR (dB, peak 1; worst
+    view; ``inf`` for analytic targets)."""
+    sc = Scene.of(scene, where="case [scene]")
+    if sc.source != "render":
+        return case_targets(scene, eyes, display), float("inf")
+    return _render(scene, eyes, display, seed=0)
+
+
+def clean_reference(scene: dict, eyes, display) -> tuple[np.ndarray, float]:
+    """A reference ``(N, H, W, 3)`` that is not the factorization's input, and its noise PSNR (dB).
+
+    ``synthetic``/``constant``: the analytic views (noise-free, ``inf``). ``render``: an
+    independent render of the same eyes (seed offset :data:`REFERENCE_SEED_OFFSET`, its own
+    seed stream), whose own noise PSNR is returned (scores against it are biased *down* by its
+    noise, never up by the targets').
+    """
+    sc = Scene.of(scene, where="case [scene]")
+    if sc.source != "render":
+        return case_targets(scene, eyes, display), float("inf")
+    return _render(scene, eyes, display, seed=REFERENCE_SEED_OFFSET)
+
+
+def _render(scene: dict, eyes, display, *, seed: int) -> tuple[np.ndarray, float]:
+    from .. import render_views
+
+    sc = Scene.of(scene, where="case [scene]")
+    kw = {}
+    if sc.spp is not None:
+        kw["spp"] = int(sc.spp)
+    if sc.noise_target_db is not None:
+        kw["noise_target_db"] = float(sc.noise_target_db)
+    params = {"depth_offset_m": sc.depth_offset_cm / 100.0} if "depth_offset_cm" in scene else {}
+    views, info = render_views(sc.name, eyes, display, params=params, seed=int(seed), return_info=True, **kw)
+    return np.asarray(views, np.float32), float(info.noise_psnr_db)
+
+
+def cone_grid(eye, radius_m: float, grid: int) -> np.ndarray:
+    """A ``grid × grid`` square of points ``(grid², 3)`` metres around one eye, in the plane
+    parallel to the display, spanning ``±radius_m`` in x and y (``grid = 1``: the eye itself).
+
+    The paper (§3.3) constrains "rays shooting from more points around each view position";
+    :func:`lfsim.cone_points` samples a ring, this a filled square (the eye is the centre point
+    for odd ``grid``).
+    """
+    from ..geometry import check_eyes
+
+    e = check_eyes(eye)[0]
+    if int(grid) < 1:
+        raise ValueError(f"cone grid: grid must be >= 1 points per axis, got {grid}")
+    if int(grid) == 1:
+        return e[None].copy()
+    t = np.linspace(-radius_m, radius_m, int(grid))
+    return check_eyes(np.asarray([e + np.array([x, y, 0.0]) for y in t for x in t]))
+
+
+def _factorize_for(case: dict, eyes, display):
+    """(result, targets noise PSNR, β, β_paper, rank, model) of a case's factorization at ``eyes``."""
+    fact = Factorize.of(case.get("factorize"), where="case [factorize]")
+    beta, beta_paper = fact.betas()
+    model = Stack.of(case.get("stack"), where="case [stack]").model
+    targets, noise = targets_with_noise(case.get("scene", {}), eyes, display)
+    res = _factorize(targets, eyes, display, rank=int(fact.rank), beta=beta, iterations=int(fact.iterations),
+                     method=fact.method, seed=int(fact.seed), history_psnr=False)
+    return res, noise, beta, beta_paper, int(fact.rank), model
+
+
+def cone_case(case: dict) -> dict:
+    """Optimise at view cones around the two eyes, score at offset eyes (see module docstring).
+
+    Case keys: ``cone = {"grid": g, "radius_cm": r}`` (``g = 1``: the exact eyes) and
+    ``offsets_cm`` (eye offsets in x, cm; both eyes move together, like a head the tracker
+    misses by that much).
+    """
+    display = case_display(case)
+    viewer = Viewer.of(case.get("viewer"), where="case [viewer]")
+    cone = dict(case.get("cone", {}))
+    grid, radius = int(cone.get("grid", 1)), float(cone.get("radius_cm", 0.0))
+    offsets = [float(o) for o in case.get("offsets_cm", [0.0])]
+    eyes2 = viewer_eyes(viewer)
+    eyes = np.concatenate([cone_grid(e, radius / 100.0, grid) for e in eyes2])
+    t0 = time.perf_counter()
+    res, noise, beta, beta_paper, rank, model = _factorize_for(case, eyes, display)
+    per_off, ref_noise = [], []
+    for o in offsets:
+        ev = eyes2 + np.array([o / 100.0, 0.0, 0.0])[None, :]
+        ref, rn = clean_reference(case.get("scene", {}), ev, display)
+        per_off.append(score(perceive(res.masks, ev, display, model), ref, ev, display, beta))
+        ref_noise.append(rn)
+    return {"offsets_cm": offsets, "psnr_offsets_db": [_mean_db(v) for v in per_off], "psnr_views_db": per_off,
+            "psnr_db": _mean_db(per_off[0]), "grid": grid, "radius_cm": radius, "views": int(len(eyes)),
+            "beta": beta, "beta_paper": beta_paper, "rank": rank, "target_noise_psnr_db": noise,
+            "reference_noise_psnr_db": float(min(ref_noise)), "wall_s": time.perf_counter() - t0}
+
+
+def viewer_heads(n: int, spread_deg: float, distance_cm: float) -> list[list[float]]:
+    """``n`` head centres (cm) on the viewing sphere, evenly over ``±spread_deg`` horizontally
+    (one viewer: on the normal)."""
+    angles = np.linspace(-spread_deg, spread_deg, int(n)) if int(n) > 1 else np.zeros(1)
+    return [head_at_angle(float(a), distance_cm) for a in angles]
+
+
+def viewers_case(case: dict) -> dict:
+    """``viewers`` tracked viewers over ``±spread_deg``, one factorization at all ``2n`` eyes,
+    PSNR per eye and per viewer (mean of its two eyes) against clean references."""
+    display = case_display(case)
+    viewer = Viewer.of(case.get("viewer"), where="case [viewer]")
+    n = int(case.get("viewers", 1))
+    if n < 1:
+        raise ValueError(f"case viewers: {n} must be >= 1")
+    heads = viewer_heads(n, float(case.get("spread_deg", 30.0)), viewer.distance_cm)
+    eyes = np.concatenate([viewer_eyes(replace(viewer, head_cm=tuple(h))) for h in heads])
+    t0 = time.perf_counter()
+    res, noise, beta, beta_paper, rank, model = _factorize_for(case, eyes, display)
+    ref, ref_noise = clean_reference(case.get("scene", {}), eyes, display)
+    per_view = score(perceive(res.masks, eyes, display, model), ref, eyes, display, beta)
+    per_viewer = [_mean_db(per_view[2 * i:2 * i + 2]) for i in range(n)]
+    return {"psnr_db": _mean_db(per_view), "psnr_views_db": per_view, "psnr_viewers_db": per_viewer,
+            "heads_cm": heads, "viewers": n, "views": int(len(eyes)), "beta": beta, "beta_paper": beta_paper,
+            "rank": rank, "target_noise_psnr_db": noise, "reference_noise_psnr_db": ref_noise,
+            "wall_s": time.perf_counter() - t0}
+
+
 #: Registered case kinds.
-CASE_KINDS = {"factorize": factorize_case, "sequence": sequence_case, "rung_cost": rung_cost_case}
+CASE_KINDS = {"factorize": factorize_case, "sequence": sequence_case, "rung_cost": rung_cost_case,
+              "cone": cone_case, "viewers": viewers_case}
 
 
 def run_case(case: dict) -> dict:

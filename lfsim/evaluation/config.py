@@ -163,6 +163,12 @@ _SWEEP = {
     "v_center_deg": _spec("float"),
     "view_sets_cm": _spec("list[table]"),
     "resolution": _spec("list[int]", ("len", 2)),
+    # figure = "cone": eye offsets (cm, x) and the view cones optimised for ({grid, radius_cm, label})
+    "offsets_cm": _spec("list[float]"),
+    "cones": _spec("list[table]"),
+    # figure = "viewers": numbers of tracked viewers, spread (deg, ± about the normal)
+    "viewer_counts": _spec("list[int]"),
+    "spread_deg": _spec("float", ("min", 0.0)),
 }
 
 #: The schema every experiment file is validated against (top level and tables).

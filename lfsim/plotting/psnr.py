@@ -10,7 +10,8 @@ import numpy as np
 
 from .style import LINESTYLES, MARKERS, family_colors, new_figure, series_colors, to_srgb
 
-__all__ = ["plot_psnr_vs_rank", "plot_psnr_vs_fov", "plot_psnr_vs_depth", "depth_colors", "MODE_FAMILIES"]
+__all__ = ["plot_psnr_vs_rank", "plot_psnr_vs_fov", "plot_psnr_vs_depth", "depth_colors", "MODE_FAMILIES",
+           "plot_psnr_vs_offset", "plot_psnr_vs_viewers"]
 
 
 def _finite(y):
@@ -153,4 +154,59 @@ def plot_psnr_vs_depth(offsets_cm, series: dict, *, images: dict | None = None, 
                 a.set_yticks([])
                 note = (image_notes or {}).get((m, d), "")
                 a.set_title(f"{m}, scene centre {d:+g} cm" + (f"\n{note}" if note else ""), fontsize=7)
+    return fig, ax
+
+
+def plot_psnr_vs_offset(series: dict, *, free_cone_cm: float | None = None, title: str = ""):
+    """PSNR (dB) against eye offset (cm), one line per view cone the masks were optimised for.
+
+    Parameters
+    ----------
+    series : dict label -> ((K,) offsets cm, (K,) PSNR dB)
+    free_cone_cm : float, optional
+        The paper's "free" cone width pp·z/d (cm): dotted lines at ± half of it.
+    """
+    fig, ax = new_figure(size=(6.4, 4.4))
+    for i, ((label, (o, p)), c) in enumerate(zip(series.items(), series_colors(len(series)))):
+        ax.plot(o, _finite(p), ls=LINESTYLES[i % len(LINESTYLES)], marker=MARKERS[i % len(MARKERS)], mfc="none",
+                color=c, lw=1.4, ms=5, label=label)
+    if free_cone_cm:
+        ax.axvline(free_cone_cm / 2, color="0.4", ls=":", lw=1,
+                   label=f"±{free_cone_cm / 2:.2f} cm (paper's free cone {free_cone_cm:.2f} cm)")
+    ax.set_xlabel("eye offset from the tracked position (cm, x, both eyes)")
+    ax.set_ylabel("PSNR (dB)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper right", title="masks optimised for", title_fontsize=7)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return fig, ax
+
+
+def plot_psnr_vs_viewers(mean: dict, per_viewer: dict | None = None, *, title: str = ""):
+    """PSNR (dB) against the number of tracked viewers, one line per rank T.
+
+    Parameters
+    ----------
+    mean : dict rank -> list of (viewers, mean PSNR dB over all viewers)
+    per_viewer : dict rank -> list of (viewers, one viewer's PSNR dB), optional
+        Drawn as dots beside the line (offset a little in x per rank).
+    """
+    fig, ax = new_figure(size=(6.4, 4.4))
+    ranks = sorted(mean)
+    for i, (r, c) in enumerate(zip(ranks, family_colors(len(ranks), "Blues"))):
+        pts = sorted(mean[r])
+        ax.plot([n for n, _ in pts], _finite([p for _, p in pts]), ls=LINESTYLES[i % len(LINESTYLES)],
+                marker=MARKERS[i % len(MARKERS)], color=c, lw=1.6, ms=5, label=f"T = {r}, mean over viewers")
+        if per_viewer and r in per_viewer:
+            dx = 0.08 * (i - (len(ranks) - 1) / 2)
+            ax.plot([n + dx for n, _ in per_viewer[r]], _finite([p for _, p in per_viewer[r]]), ".", color=c, ms=5,
+                    alpha=0.8, label=f"T = {r}, each viewer")
+    ns = sorted({n for r in ranks for n, _ in mean[r]})
+    ax.set_xticks(ns, [f"{n}\n({2 * n} eyes)" for n in ns])
+    ax.set_xlabel("tracked viewers")
+    ax.set_ylabel("PSNR (dB)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper right", ncol=2)
+    if title:
+        ax.set_title(title, fontsize=10)
     return fig, ax

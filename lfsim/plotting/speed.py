@@ -54,9 +54,9 @@ def plot_speed_accuracy(runs, *, pareto=None, rungs=None, title: str = ""):
     for a in axes[:2]:
         a.set_ylabel("PSNR (dB)")
         a.grid(alpha=0.3, which="both")
-    # one legend for the whole figure, under the panels, at a readable size
+    # one legend for the whole figure, right of the panels (the caption goes below), readable size
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=min(4, max(1, len(labels))), fontsize=8,
+    fig.legend(handles, labels, loc="outside right upper", ncol=1 if len(labels) <= 14 else 2, fontsize=8,
                frameon=False)
     if rungs:
         a = axes[2]

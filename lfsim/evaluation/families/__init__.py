@@ -18,10 +18,11 @@ A family module defines
 
 from __future__ import annotations
 
-from . import depth, fov, panel, patterns, rank, speed, stability, tracking, weights, wide_fov
+from . import cone, depth, fov, panel, patterns, rank, speed, stability, tracking, viewers, weights, wide_fov
 
 __all__ = ["FAMILIES"]
 
 #: Registered figure families (``figure = "<name>"`` in an experiment file).
 FAMILIES = {"rank": rank, "fov": fov, "depth": depth, "weights": weights, "patterns": patterns,
-            "wide_fov": wide_fov, "speed": speed, "tracking": tracking, "stability": stability, "panel": panel}
+            "wide_fov": wide_fov, "speed": speed, "tracking": tracking, "stability": stability, "panel": panel,
+            "cone": cone, "viewers": viewers}
