@@ -319,6 +319,8 @@ def test_viewers_quick_psnr_falls_with_viewers(quick_cone_viewers):
         assert [r["viewer"] for r in vs] == list(range(1, n + 1)) and {r["eyes"] for r in vs} == {2 * n}
         want = [0.0] if n == 1 else np.linspace(-30, 30, n)
         assert [r["head_angle_deg"] for r in vs] == pytest.approx(want, abs=1e-6)
+        # two eyes per viewer: the mean over all eyes is the mean of the viewers' scores
+        assert vs[0]["psnr_mean_db"] == pytest.approx(np.mean([r["psnr_viewer_db"] for r in vs]))
     # a higher rank is better at every viewer count
     hi = {r["viewers"]: r["psnr_mean_db"] for r in rows if r["rank"] == 8}
     lo = {r["viewers"]: r["psnr_mean_db"] for r in rows if r["rank"] == 4}

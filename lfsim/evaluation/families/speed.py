@@ -128,8 +128,11 @@ def _rung_note(exp: Experiment, results: list[dict]) -> str:
     rungs = _rungs(exp, results)
     if not rungs:
         return ""
-    return ("Right: time to simulate the perceived views of one factorization through each stack model rung "
-            "(measured in this run after a warm-up call, log axis on whole decades). ")
+    from ..cases import case_display
+
+    h, w = case_display(cases(exp)[-1]).shape
+    return (f"Right: time to simulate the two perceived views of one factorization ({w}×{h} px window) through "
+            f"each stack model rung (measured in this run after a warm-up call, log axis on whole decades). ")
 
 
 def caption(exp: Experiment, rows: list[dict], results: list[dict]) -> str:
