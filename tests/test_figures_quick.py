@@ -84,3 +84,23 @@ def test_rerun_resumes_without_recomputing(quick_out):
     assert stamp
     assert main(["figures", "fig6a", "--quick", "--out", str(quick_out), "--no-progress"]) == 0
     assert {p.name: p.stat().st_mtime_ns for p in store.glob("*.json")} == stamp
+
+
+def test_cone_and_viewers_on_a_render_score_against_an_independent_render():
+    """Rendered targets: the reference is an independent render (own seed stream), not the
+    factorization's input; both noise PSNRs are recorded and finite."""
+    from lfsim.evaluation.cases import clean_reference, run_case, targets_with_noise, viewer_eyes
+    import lfsim
+
+    scene = {"source": "render", "name": "fairy", "spp": 4}
+    disp = lfsim.Display.prototype().crop(16, 9)
+    eyes = viewer_eyes({"head_cm": [0.0, 0.0, 75.0]})
+    a, na = targets_with_noise(scene, eyes, disp)
+    b, nb = clean_reference(scene, eyes, disp)
+    assert a.shape == b.shape and not np.array_equal(a, b) and math.isfinite(na) and math.isfinite(nb)
+    base = {"scene": scene, "display": {"crop": [16, 9]}, "viewer": {"head_cm": [0.0, 0.0, 75.0]},
+            "factorize": {"rank": 2, "iterations": 3}}
+    x = run_case({**base, "kind": "cone", "cone": {"grid": 1, "radius_cm": 0.0}, "offsets_cm": [0.0, 0.5]})
+    assert x["target_noise_psnr_db"] == pytest.approx(na) and math.isfinite(x["reference_noise_psnr_db"])
+    y = run_case({**base, "kind": "viewers", "viewers": 2, "spread_deg": 5.0})
+    assert len(y["psnr_viewers_db"]) == 2 and math.isfinite(y["target_noise_psnr_db"])
