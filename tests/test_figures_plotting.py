@@ -142,6 +142,8 @@ def test_rank_curves_that_coincide_stay_distinguishable():
         np.testing.assert_array_equal(ln.get_ydata(), same)            # the numbers are not moved
         assert np.max(np.abs(np.asarray(ln.get_xdata()) - [1, 2, 3])) <= 0.15
     assert len({tuple(ln.get_xdata()) for ln in lines}) == 3
+    shift = max(np.max(np.abs(np.asarray(ln.get_xdata()) - [1, 2, 3])) for ln in lines)
+    assert f"±{shift:.2g} in rank" in ax.get_legend().get_title().get_text()
 
 
 def test_depth_legend_colours_distinct_and_by_family():

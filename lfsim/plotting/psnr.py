@@ -33,7 +33,7 @@ def plot_psnr_vs_rank(ranks, series: dict, *, title: str = "", threshold_db: flo
     n = len(series)
     # curves that coincide (e.g. the ideal-stack configurations) must not hide each other: each
     # series has its own marker and line style, hollow markers, and a small horizontal offset
-    # (±0.15 rank at most; the plotted PSNRs are the given numbers)
+    # (±0.15 rank at most; the plotted PSNRs are the given numbers, the legend says the offset)
     step = min(0.06, 0.3 / max(1, n - 1))
     for i, ((label, y), c) in enumerate(zip(series.items(), series_colors(n))):
         dx = step * (i - (n - 1) / 2)
@@ -45,8 +45,9 @@ def plot_psnr_vs_rank(ranks, series: dict, *, title: str = "", threshold_db: flo
     ax.set_ylabel("PSNR (dB)")
     ax.set_xticks(list(ranks))
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower right", title="points offset ±0.15 in rank so coinciding curves stay visible"
-              if n > 1 else None, title_fontsize=6)
+    half = step * (n - 1) / 2
+    ax.legend(fontsize=7, loc="lower right", title=f"points offset up to ±{half:.2g} in rank so coinciding curves "
+              f"stay visible" if n > 1 else None, title_fontsize=6)
     if title:
         ax.set_title(title, fontsize=10)
     return fig, ax
