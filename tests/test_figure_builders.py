@@ -271,7 +271,7 @@ def quick_cone_viewers(tmp_path_factory):
     from lfsim.cli import main
 
     out = tmp_path_factory.mktemp("cone-viewers")
-    assert main(["figures", "cone", "viewers", "--quick", "--out", str(out), "--no-progress"]) == 0
+    assert main(["figures", "cone", "viewers", "--quick", "--inline", "--out", str(out), "--no-progress"]) == 0
     return {n: json.loads((out / f"{n}.json").read_text()) for n in ("cone", "viewers")}
 
 
