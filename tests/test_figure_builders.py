@@ -100,6 +100,28 @@ def test_depth_builder_rows(tmp_path):
     kept = [c for c in depth.cases(exp) if "keep" in c]
     assert [(c["mode"], c["factorize"]["rank"], c["scene"]["depth_offset_cm"]) for c in kept] == [
         ("tracked", 2, 0.0), ("conventional", 2, 0.0)]
+    # the thumbnails compare like with like: target, tracked and conventional all at the tracked
+    # left eye; the conventional view re-rendered there equals an independent reconstruction
+    from lfsim.evaluation.cases import case_display, case_eyes, run_case
+    from lfsim.factorization import reconstruct
+
+    results = [run_case(c) for c in depth.cases(exp)]
+    images, notes = depth.shown_views(exp, results)
+    assert sorted(images) == [("conventional", 5.0), ("target", 5.0), ("tracked", 5.0)]
+    conv_case = kept[1]
+    left = case_eyes(kept[0])[1][:1]
+    x = results[depth.cases(exp).index(conv_case)]
+    from lfsim.masks import Masks
+
+    disp = case_display(conv_case)
+    m = Masks(front=x["arrays"]["front"], rear=x["arrays"]["rear"], display=disp, eyes=x["arrays"]["eval_eyes"], beta=x["beta"])
+    want = np.asarray(reconstruct(m, left, disp))[0] / x["beta"]
+    np.testing.assert_allclose(images[("conventional", 5.0)], want, rtol=1e-5, atol=1e-6)
+    from lfsim.evaluation.cases import case_targets
+
+    np.testing.assert_allclose(images[("target", 5.0)], case_targets(kept[0]["scene"], left, disp)[0], atol=1e-6)
+    assert "same eye" in notes[("conventional", 5.0)] and "left eye" in notes[("tracked", 5.0)]
+    assert "all at the tracked viewer's left eye" in rec["caption"]
 
 
 def test_depth_builder_trends(tmp_path):
@@ -223,8 +245,33 @@ def test_panel_builder_rows(tmp_path):
     # a TN panel seen 35 cm right and 15 cm up is darker and no longer uniform
     assert off["mean_luminance_rel"] < 0.9 and off["luminance_nonuniformity"] > 0.1
     assert off["rms_error_vs_on_axis_after_brightness_match"] > 0.01
+    # the caption states what the numbers show (direction and values), not a hoped-for effect
+    cap = json.loads((tmp_path / "pn.json").read_text())["caption"]
+    for key in ("luminance_nonuniformity", "rms_error_vs_on_axis_after_brightness_match"):
+        word = "falls" if cor[key] < off[key] else "rises"
+        assert f"{word} from {off[key]:.3g} to {cor[key]:.3g}" in cap, key
+    evens = cor["luminance_nonuniformity"] < off["luminance_nonuniformity"]
+    assert ("does not even out" in cap) != evens
     # one fitted correction (a, b in degrees) for every view
     assert len({(r["correction_a_deg"], r["correction_b_deg"]) for r in rows}) == 1 and on["correction_a_deg"] > 0
+
+
+def test_weights_caption_counts_are_the_drawn_ones(tmp_path):
+    """Fig. 2: the caption's view counts come from the drawn matrices (the quick run draws 20×20)."""
+    import re
+
+    from lfsim.evaluation.config import load_experiment
+
+    exp = load_experiment("fig2", quick=True)
+    exp.config["sweep"]["resolution"] = [20, 20]            # tiny: W of a 20×20 display
+    run_experiment(exp, RunContext(out=tmp_path, progress=False, inline=True))
+    rec = json.loads((tmp_path / "fig2.json").read_text())
+    conv = rec["rows"][0]
+    assert conv["views"] == 20 * 20
+    m = re.search(r"Conventional: (\d+)×(\d+) = (\d+) views", rec["caption"])
+    assert m and (int(m[1]), int(m[2]), int(m[3])) == (20, 20, conv["views"])
+    assert "40×40" not in rec["caption"]
+    assert f"tracked: {rec['rows'][1]['views']} and {rec['rows'][2]['views']} views" in rec["caption"]
 
 
 def test_stability_builder_rows_and_table(tmp_path):
@@ -232,14 +279,26 @@ def test_stability_builder_rows_and_table(tmp_path):
            "sweep": {"seeds": [0, 1], "cases": [
                {"label": "baseline"},
                {"label": "moving", "mode": "sequence", "sequence": {"frames": 3, "k": 1, "cold_iterations": 3}}]}}
-    _, rec = _run(raw, tmp_path, "st")
+    exp, rec = _run(raw, tmp_path, "st")
     base, seq = rec["rows"]
     assert base["case"] == "baseline" and base["seeds"] == 2 and base["nonfinite"] is False
     assert base["seed_spread_db"] >= 0.0 and base["flicker"] is None
     assert seq["case"] == "moving" and seq["energy_increase"] is None and seq["flicker"] >= 0.0
     md = (tmp_path / "st.md").read_text().splitlines()
-    assert md[0] == "| case | nonfinite | energy_increase | stall | psnr_db | seed_spread_db | flicker |"
+    assert md[0] == ("| case | nonfinite | energy_increase | stall | psnr_db | PSNR loss vs. baseline (dB) | "
+                     "seed_spread_db | flicker (max over swaps) | flicker (mean over swaps) |")
     assert md[2].startswith("| baseline | no |") and md[3].startswith("| moving | no | – | – |")
+    # the flicker columns hold what their headers say: recompute the sequence's per-swap flicker
+    from lfsim.evaluation.cases import run_case
+    from lfsim.evaluation.families import stability
+
+    fl = np.asarray(run_case(stability.cases(exp)[-1])["flicker"], float)
+    assert fl.size == 2 and seq["flicker_mean"] == pytest.approx(float(np.mean(fl)))
+    assert seq["flicker"] == pytest.approx(float(np.max(fl)))
+    cells = [c.strip() for c in md[3].strip("|").split("|")]
+    assert float(cells[-1]) == pytest.approx(np.mean(fl), rel=5e-3) and float(cells[-2]) == pytest.approx(np.max(fl), rel=5e-3)
+    # the loss column: the baseline's own loss is 0
+    assert base["psnr_loss_db"] == 0.0
 
 
 # ----------------------------------------------------------------------------- --workers
@@ -257,3 +316,96 @@ def test_workers_two_gives_the_rows_of_workers_one(tmp_path):
     _, one = _run(raw, tmp_path / "w1", "r", inline=False, workers=1)
     _, two = _run(raw, tmp_path / "w2", "r", inline=False, workers=2)
     assert len(one["rows"]) == 4 and _numbers(two["rows"]) == _numbers(one["rows"])
+
+
+# ----------------------------------------------------------------------------- cone and viewers (--quick)
+@pytest.fixture(scope="module")
+def quick_cone_viewers(tmp_path_factory):
+    """``lfsim figures cone viewers --quick`` (tiny crops: seconds), outputs read back."""
+    from lfsim.cli import main
+
+    out = tmp_path_factory.mktemp("cone-viewers")
+    assert main(["figures", "cone", "viewers", "--quick", "--inline", "--out", str(out), "--no-progress"]) == 0
+    return {n: json.loads((out / f"{n}.json").read_text()) for n in ("cone", "viewers")}
+
+
+def _curves(rows):
+    out = {}
+    for r in rows:
+        out.setdefault((r["grid"], r["radius_cm"]), []).append((r["offset_cm"], r["psnr_db"]))
+    return {k: np.asarray(sorted(v)) for k, v in out.items()}
+
+
+def test_cone_quick_psnr_falls_with_offset_and_wider_cone_flattens(quick_cone_viewers):
+    rec = quick_cone_viewers["cone"]
+    curves = _curves(rec["rows"])
+    exact = curves[(1, 0.0)]
+    assert exact[0, 0] == 0.0 and exact[-1, 0] == 1.5
+    p = exact[:, 1]
+    assert np.all(np.isfinite(p)) and np.all(np.diff(p) < 0.3), p          # falls with offset
+    assert p[0] - p[-1] > 10.0, p
+    # a wider cone flattens the curve: smaller loss from 0 to 1.5 cm, and better far from the eye
+    wide = curves[(3, 0.7)][:, 1]
+    assert (wide[0] - wide[-1]) < 0.5 * (p[0] - p[-1]) and wide[-1] > p[-1] + 3.0
+    assert (curves[(3, 0.7)][0, 1] - curves[(3, 0.7)][-1, 1]) < (curves[(3, 0.35)][0, 1] - curves[(3, 0.35)][-1, 1])
+    # at the exact eye the exact points win (nothing spent on the cone)
+    assert p[0] > max(c[0, 1] for k, c in curves.items() if k[0] > 1)
+    for r in rec["rows"]:
+        assert float(r["target_noise_psnr_db"]) == float("inf") and r["reference"] == "analytic"     # JSON: "inf"
+        assert r["points_per_eye"] == r["grid"] ** 2
+    cap = rec["caption"]
+    for words in ("analytic (noise-free) views", "linear light", "constrained rays", "Targets' own noise PSNR: inf"):
+        assert words in cap, words
+    assert rec["extra"]["free_cone_cm"] == pytest.approx(0.0311 * 75 / 3.3, rel=1e-3)
+
+
+def test_viewers_quick_psnr_falls_with_viewers(quick_cone_viewers):
+    rec = quick_cone_viewers["viewers"]
+    rows = rec["rows"]
+    for rank in {r["rank"] for r in rows}:
+        m = sorted({(r["viewers"], r["psnr_mean_db"]) for r in rows if r["rank"] == rank})
+        assert [n for n, _ in m] == [1, 2, 3, 4]
+        p = np.asarray([v for _, v in m])
+        assert np.all(np.diff(p) < 0) and p[0] - p[-1] > 5.0, (rank, p)
+    # per-viewer rows: n rows for n viewers, angles evenly over ±30°, mean = mean of the viewers
+    for n in (1, 2, 3, 4):
+        vs = [r for r in rows if r["viewers"] == n and r["rank"] == 4]
+        assert [r["viewer"] for r in vs] == list(range(1, n + 1)) and {r["eyes"] for r in vs} == {2 * n}
+        want = [0.0] if n == 1 else np.linspace(-30, 30, n)
+        assert [r["head_angle_deg"] for r in vs] == pytest.approx(want, abs=1e-6)
+        # two eyes per viewer: the mean over all eyes is the mean of the viewers' scores
+        assert vs[0]["psnr_mean_db"] == pytest.approx(np.mean([r["psnr_viewer_db"] for r in vs]))
+    # a higher rank is better at every viewer count
+    hi = {r["viewers"]: r["psnr_mean_db"] for r in rows if r["rank"] == 8}
+    lo = {r["viewers"]: r["psnr_mean_db"] for r in rows if r["rank"] == 4}
+    assert all(hi[n] > lo[n] for n in lo)
+    assert all(float(r["target_noise_psnr_db"]) == float("inf") for r in rows)
+    assert "linear light" in rec["caption"] and "constrained rays" in rec["caption"] and "analytic" in rec["caption"]
+
+
+def test_knee_and_cone_grid_hand_values():
+    from lfsim.evaluation.cases import cone_grid, viewer_heads
+    from lfsim.evaluation.families.cone import knee_cm
+
+    # 40 → 38 → 34 dB at 0, 0.5, 1 cm: 3 dB below 40 is 37, reached a quarter of the way from 0.5 to 1
+    assert knee_cm([0.0, 0.5, 1.0], [40.0, 38.0, 34.0]) == pytest.approx(0.625)
+    assert knee_cm([0.0, 1.0], [40.0, 39.0]) == float("inf")
+    g = cone_grid([0.01, 0.0, 0.75], 0.002, 3)
+    assert g.shape == (9, 3) and np.allclose(g[4], [0.01, 0.0, 0.75]) and np.allclose(g[0], [0.008, -0.002, 0.75])
+    assert np.allclose(cone_grid([0.0, 0.0, 0.75], 0.01, 1), [[0.0, 0.0, 0.75]])
+    h = viewer_heads(3, 30.0, 75.0)
+    assert np.allclose(h[0], [-37.5, 0.0, 75.0 * np.cos(np.radians(30))]) and np.allclose(h[1], [0.0, 0.0, 75.0])
+
+
+def test_cone_bad_input_names_the_file():
+    raw = {"figure": "cone", **TINY_BASE, "sweep": {"cones": [{"grid": 0, "radius_cm": 0.3}]}}
+    exp = experiment_from_dict(raw, name="badcone", source="badcone.toml")
+    from lfsim.evaluation.families import cone
+
+    with pytest.raises(ValueError, match=r"badcone.*cones\[0\]\.grid.*>= 1"):
+        cone.cases(exp)
+    exp = experiment_from_dict({**raw, "sweep": {"cones": [{"grid": 3, "radius_cm": 0.0}]}}, name="badcone")
+    with pytest.raises(ValueError, match=r"radius_cm.*> 0 when grid > 1"):
+        cone.cases(exp)
+    with pytest.raises(ValueError, match=r"spread_deg"):
+        experiment_from_dict({"figure": "viewers", **TINY_BASE, "sweep": {"spread_deg": -1.0}}, name="v")
