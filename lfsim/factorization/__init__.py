@@ -6,7 +6,9 @@ registered method (:data:`METHODS`):
 * ``"exact"`` (:mod:`.exact`): weighted Lee–Seung multiplicative updates with the exact
   adjoint of lfsim's bilinear sampling operator, in Dr.Jit (LLVM or CUDA);
 * ``"paper-shader"`` (:mod:`.paper_shader`): the appendix GLSL shader of the paper (its forward
-  map, gather update and gain convention), in Dr.Jit.
+  map, gather update and gain convention), in Dr.Jit;
+* ``"mm-jacobi"`` (:mod:`.mm`): block-coordinate majorise–minimise with the Jacobi (row-sum)
+  diagonal bound, the exact per-texel minimiser of a separable majoriser (no absorbing zero).
 
 :class:`Factorizer` keeps one ``"exact"`` core across calls of the same shapes (a live loop
 swaps eyes and targets and continues from the device-resident layers). A float64
@@ -25,21 +27,24 @@ import numpy as np
 
 from ..geometry import Display, check_eyes
 from ..masks import Masks
-from ._common import INIT_RANGE, FactorizeResult, check_size, estimate_bytes, prepare, target_warnings
+from ._common import (INIT_OPTIONS, INIT_RANGE, RANK1_ITERATIONS, FactorizeResult, check_init_name, check_size,
+                      estimate_bytes, prepare, replicate_rank1, target_warnings)
 from . import exact as _exact
 from . import paper_shader as _paper_shader
+from . import mm as _mm
 from .compare import compare_methods
 from .exact import Factorizer, RayOperator
-from .options import DEFAULT_OPTIONS, CoreOptions, resolve_options
+from .options import DEFAULT_OPTIONS, CoreOptions, check_method_options, resolve_options
 
 __all__ = ["factorize", "Factorizer", "FactorizeResult", "METHODS", "reconstruct", "compare_methods",
-           "CoreOptions", "DEFAULT_OPTIONS", "INIT_RANGE", "estimate_bytes", "check_size", "target_warnings"]
+           "CoreOptions", "DEFAULT_OPTIONS", "INIT_RANGE", "INIT_OPTIONS", "estimate_bytes", "check_size", "target_warnings"]
 
 #: name -> implementation
 #: ``run(problem, *, backend, callback, history_psnr, options) -> FactorizeResult``
 METHODS = {
     "exact": _exact.run,
     "paper-shader": _paper_shader.run,
+    "mm-jacobi": _mm.run,
 }
 
 
@@ -69,9 +74,13 @@ def factorize(views, eyes, display: Display, *, rank: int, beta, iterations: int
         Iterations (each updates F then G).
     method : str
         A key of :data:`METHODS`.
-    init : Masks or (front, rear), optional
-        Warm start ``(T, H, W, 3)`` in [0, 1]; otherwise seeded random init: F then G drawn
-        i.i.d. uniform on :data:`INIT_RANGE` with ``numpy.random.default_rng(seed)``.
+    init : Masks, (front, rear) or {"random", "split", "rank1"}, optional
+        Warm start ``(T, H, W, 3)`` in [0, 1] (finite), or a named start (:data:`INIT_OPTIONS`):
+        ``"random"`` / None (default) F then G drawn i.i.d. uniform on :data:`INIT_RANGE` with
+        ``numpy.random.default_rng(seed)``; ``"split"`` front = rear = √(mean βL) per texel
+        (:func:`._common.split_init`); ``"rank1"`` :data:`RANK1_ITERATIONS` ``"mm-jacobi"``
+        iterations at T = 1 from ``"split"``, replicated to T perturbed sub-frames
+        (:func:`._common.replicate_rank1`; their time is not in ``history``).
     seed : int
     clamp : bool
         Clamp masks to at most 1 after each update (without it the energy is non-increasing
@@ -117,9 +126,26 @@ def factorize(views, eyes, display: Display, *, rank: int, beta, iterations: int
     if impl is None:
         raise ValueError(f"unknown factorization method {method!r}; valid methods: {', '.join(sorted(METHODS))}")
     options = resolve_options(options)
+    check_method_options(options, method)
+    if isinstance(init, str) and check_init_name(init) == "rank1":
+        init = _rank1_start(views, eyes, display, rank=rank, beta=beta, seed=seed, clamp=clamp, backend=backend,
+                            weights=weights, ray_gain=ray_gain, eps=eps, options=options)
     prob = prepare(views, eyes, display, rank=rank, beta=beta, iterations=iterations, init=init,
                    seed=seed, weights=weights, ray_gain=ray_gain, eps=eps, clamp=clamp)
     return impl(prob, backend=backend, callback=callback, history_psnr=history_psnr, options=options)
+
+
+def _rank1_start(views, eyes, display, *, rank, beta, seed, clamp, backend, weights, ray_gain, eps, options):
+    """The ``init="rank1"`` start: a rank-1 ``"mm-jacobi"`` solve replicated to ``rank`` sub-frames."""
+    r1 = factorize(views, eyes, display, rank=1, beta=beta, iterations=RANK1_ITERATIONS, method="mm-jacobi",
+                   init="split", seed=seed, clamp=True, backend=backend, weights=weights, ray_gain=ray_gain,
+                   eps=eps, history_psnr=False, options=_mm_options(options))
+    return replicate_rank1(r1.masks.front, r1.masks.rear, rank, seed)
+
+
+def _mm_options(options: CoreOptions) -> CoreOptions:
+    import dataclasses
+    return dataclasses.replace(options, mm_relax=DEFAULT_OPTIONS.mm_relax)
 
 
 def reconstruct(masks, eyes, display: Display | None = None, *, backend: str | None = None,

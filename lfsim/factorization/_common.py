@@ -11,11 +11,26 @@ from ..geometry import Display, check_eyes
 from ..masks import Masks
 from .options import DEFAULT_OPTIONS
 
-__all__ = ["Problem", "FactorizeResult", "prepare", "random_init", "INIT_RANGE", "estimate_bytes",
+__all__ = ["Problem", "FactorizeResult", "prepare", "random_init", "split_init", "replicate_rank1",
+           "INIT_RANGE", "INIT_OPTIONS", "INIT_PERTURBATION", "RANK1_ITERATIONS", "check_init_name", "estimate_bytes",
            "check_size", "target_warnings", "BLACK_LEVEL"]
 
 #: Seeded random initialisation: F and G i.i.d. uniform on this interval (float32).
 INIT_RANGE = (0.1, 1.0)
+
+#: Named initialisations (``factorize(init=...)``): ``"random"`` (seeded uniform on
+#: :data:`INIT_RANGE`, the default), ``"split"`` (:func:`split_init`), ``"rank1"`` (a rank-1
+#: solve replicated to T sub-frames, :func:`replicate_rank1`).
+INIT_OPTIONS = ("random", "rank1", "split")
+
+#: Sub-frame perturbation of the ``"split"`` and ``"rank1"`` starts: sub-frame t of each layer
+#: is multiplied by a seeded factor uniform on [1 − δ, 1] per value (δ below; assumption: large
+#: enough to break the symmetry of identical sub-frames, which every update here preserves, and
+#: small enough to keep the start's energy).
+INIT_PERTURBATION = 0.1
+
+#: Iterations of the rank-1 ``"mm-jacobi"`` solve (from ``"split"``) behind ``init="rank1"``.
+RANK1_ITERATIONS = 20
 
 #: Targets whose brightest constrained value is below this (one 8-bit step of a display,
 #: linear) are black: the masks come out black and any PSNR against them is meaningless.
@@ -100,6 +115,77 @@ def random_init(rank: int, shape, seed: int):
     front = rng.uniform(lo, hi, size=(rank, H, W, 3)).astype(np.float32)
     rear = rng.uniform(lo, hi, size=(rank, H, W, 3)).astype(np.float32)
     return front, rear
+
+
+def check_init_name(init: str) -> str:
+    """``init`` if it names an initialisation (:data:`INIT_OPTIONS`); else a one-line ValueError."""
+    if init not in INIT_OPTIONS:
+        raise ValueError(f"unknown init {init!r}; valid: {', '.join(map(repr, INIT_OPTIONS))}, "
+                         "a Masks or a (front, rear) pair")
+    return init
+
+
+def _perturb(layers, rank: int, rng) -> np.ndarray:
+    """``(H, W, 3)`` layer → ``(T, H, W, 3)`` float32: T copies times uniform [1 − δ, 1] factors."""
+    u = rng.uniform(1.0 - INIT_PERTURBATION, 1.0, size=(rank,) + layers.shape)
+    return np.clip(layers[None] * u, 0.0, 1.0).astype(np.float32)
+
+
+def split_init(views, eyes, display, beta, mask, rank: int, seed: int):
+    """Closed-form layer split: front = rear = √(mean βL) per texel, T perturbed copies.
+
+    Every constrained ray (view i, pixel p) adds its target ``β L_i(p)`` to the nearest tap
+    texel on each layer (the forward tables of :func:`lfsim.raymap.build_tables`); each texel
+    takes the mean over the rays that reach it (texels no ray reaches: the mean over all rays),
+    and both layers get its square root clipped to [0, 1], so ``F·G`` is the mean target at the
+    texel. Sub-frames are perturbed copies (:data:`INIT_PERTURBATION`, ``default_rng(seed)``,
+    front then rear), since with identical sub-frames ``R = F·G``.
+
+    Parameters
+    ----------
+    views : (N, H, W, 3) float32, linear
+    eyes : (N, 3) float, metres
+    display : Display
+    beta : (N, H, W) float32
+    mask : (N, H, W) bool
+        Constrained rays.
+    rank : int
+    seed : int
+
+    Returns
+    -------
+    front, rear : (T, H, W, 3) float32 in [0, 1]
+    """
+    from ..raymap import build_tables
+
+    H, W = display.shape
+    t = build_tables(eyes, display, inverse=False)
+    bl = np.asarray(beta, np.float64)[..., None] * np.asarray(views, np.float64)       # (N, H, W, 3)
+    m = np.asarray(mask, bool)
+    fallback = float(bl[m].mean()) if m.any() else 0.5
+    rng = np.random.default_rng(seed)
+    out = []
+    for tx, ty in ((t.xF, t.yF), (t.xG, t.yG)):
+        acc = np.zeros((H * W, 3))
+        cnt = np.zeros(H * W)
+        for i in range(bl.shape[0]):
+            rr, cc = np.nonzero(m[i])
+            jx = np.clip(tx.j[i, cc] + (tx.f[i, cc] >= 0.5), 0, W - 1)
+            jy = np.clip(ty.j[i, rr] + (ty.f[i, rr] >= 0.5), 0, H - 1)
+            tex = jy * W + jx
+            cnt += np.bincount(tex, minlength=H * W)
+            for c in range(3):
+                acc[:, c] += np.bincount(tex, weights=bl[i, rr, cc, c], minlength=H * W)
+        mean = np.where(cnt[:, None] > 0, acc / np.maximum(cnt, 1)[:, None], fallback)
+        out.append(_perturb(np.sqrt(np.clip(mean, 0.0, 1.0)).reshape(H, W, 3), rank, rng))
+    return out[0], out[1]
+
+
+def replicate_rank1(front1, rear1, rank: int, seed: int):
+    """Rank-1 layers ``(1, H, W, 3)`` → T perturbed copies each (:data:`INIT_PERTURBATION`,
+    ``default_rng(seed)``, front then rear); with identical copies ``R`` is unchanged."""
+    rng = np.random.default_rng(seed)
+    return _perturb(np.asarray(front1)[0], rank, rng), _perturb(np.asarray(rear1)[0], rank, rng)
 
 
 def estimate_bytes(N: int, H: int, W: int, rank: int) -> int:
@@ -242,7 +328,8 @@ def _check_layer(a, name, rank, H, W):
         raise ValueError(f"init {name} masks must have shape (rank={rank}, {H}, {W}, 3), got {a.shape}")
     a = a.astype(np.float32)
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"init {name} masks contain non-finite values")
+        bad = np.argwhere(~np.isfinite(a))[0].tolist()
+        raise ValueError(f"init {name} masks contain non-finite values (first at index {bad}); valid: finite values in [0, 1]")
     if a.min() < 0.0 or a.max() > 1.0:
         raise ValueError(f"init {name} masks must lie in [0, 1], got [{a.min():g}, {a.max():g}]")
     return np.ascontiguousarray(a)
@@ -324,8 +411,15 @@ def prepare(views, eyes, display, *, rank, beta, iterations, init=None, seed=0, 
         if key not in _WARNED:                 # a live loop factorizes every frame: warn once
             _WARNED.add(key)
             warn(msg, stacklevel=3)
+    if isinstance(init, str):
+        if check_init_name(init) == "rank1":
+            raise ValueError("init='rank1' is resolved by lfsim.factorize (a rank-1 solve); "
+                             "pass its layers here as a (front, rear) pair")
+        init = None if init == "random" else init
     if init is None:
         front0, rear0 = random_init(rank, (H, W), seed) if draw_init else (None, None)
+    elif isinstance(init, str):                # "split"
+        front0, rear0 = split_init(v, eyes, display, bb, mask, rank, seed)
     else:
         if isinstance(init, Masks):
             f0, r0 = init.front, init.rear

@@ -1,6 +1,7 @@
 """Performance options of the Dr.Jit cores: one frozen dataclass, the defaults in one place.
 
-Every option changes only speed or memory, never a result: the masks are the same bit for bit
+Every option except the *method options* (``mm_relax``, applied only by ``"mm-jacobi"``;
+:data:`METHOD_OPTIONS`) changes only speed or memory, never a result: the masks are the same bit for bit
 and the energies the same to float64 summation-order rounding (tested in
 ``tests/test_factorize.py``). ``docs/factorization.md`` (*Options*) has the table with what each
 option trades.
@@ -16,7 +17,10 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-__all__ = ["CoreOptions", "DEFAULT_OPTIONS", "resolve_options"]
+__all__ = ["CoreOptions", "DEFAULT_OPTIONS", "METHOD_OPTIONS", "resolve_options", "check_method_options"]
+
+#: Method options (they change results): option name -> the methods that apply it.
+METHOD_OPTIONS = {"mm_relax": ("mm-jacobi",)}
 
 _ENERGY_REDUCE = ("rows", "local")
 
@@ -50,6 +54,12 @@ class CoreOptions:
         Rays (>= 1) per kernel launch of :func:`lfsim.reconstruct`: views are processed in
         groups of at most this many view pixels (at least one view per group), so memory stays
         bounded for hundreds of views.
+    mm_relax : float
+        **Method option** (changes the result; only ``"mm-jacobi"`` uses it, any other method
+        given a value other than the default raises ValueError): relaxation ω ∈ (0, 2) of the
+        majorise–minimise step ``X ← clip(X + ω (num − den) / D, 0, 1)``. 1 (default) is the
+        exact minimiser of the separable majoriser; every ω in (0, 2) keeps the energy
+        non-increasing (``docs/factorization.md``, *mm-jacobi*).
     """
 
     freeze: bool = True
@@ -59,6 +69,7 @@ class CoreOptions:
     unroll_views: int = 8
     unroll_views_rear: int = 4
     reconstruct_rays: int = 1 << 23
+    mm_relax: float = 1.0
 
     def __post_init__(self):
         for name in ("freeze", "branch_extra", "fused_energy"):
@@ -67,6 +78,9 @@ class CoreOptions:
         if self.energy_reduce not in _ENERGY_REDUCE:
             raise ValueError(f"option energy_reduce must be one of {', '.join(map(repr, _ENERGY_REDUCE))}, "
                              f"got {self.energy_reduce!r}")
+        r = self.mm_relax
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not (0.0 < float(r) < 2.0):
+            raise ValueError(f"option mm_relax must be a number in (0, 2) (open interval), got {r!r}")
         for name, lo in (("unroll_views", 0), ("unroll_views_rear", 0), ("reconstruct_rays", 1)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
@@ -98,3 +112,14 @@ def resolve_options(options: CoreOptions | None = None, **overrides) -> CoreOpti
     if unknown:
         raise TypeError(f"unknown core option(s) {', '.join(unknown)}; valid options: {', '.join(sorted(valid))}")
     return dataclasses.replace(options, **overrides)
+
+
+def check_method_options(options: CoreOptions, method: str) -> None:
+    """ValueError (one line) if ``options`` sets a method option that ``method`` does not apply.
+
+    A method option at its default is accepted for every method.
+    """
+    for name, methods in METHOD_OPTIONS.items():
+        if method not in methods and getattr(options, name) != getattr(DEFAULT_OPTIONS, name):
+            raise ValueError(f"option {name}={getattr(options, name)!r} does not apply to method {method!r} "
+                             f"(only to {', '.join(map(repr, methods))})")

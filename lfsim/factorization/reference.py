@@ -21,7 +21,7 @@ import scipy.sparse as sp
 from ..geometry import Display
 from ..raymap import Tables, build_tables
 
-__all__ = ["ReferenceOperator", "reference_factorize", "reconstruct_reference"]
+__all__ = ["ReferenceOperator", "reference_factorize", "reference_mm_factorize", "reconstruct_reference"]
 
 
 def _interp_matrix(tx, ty, i: int, mask, H: int, W: int) -> sp.csr_matrix:
@@ -176,6 +176,57 @@ def reference_factorize(views, eyes, display: Display, *, front, rear, beta, ite
         G = G * num / (den + eps)
         if clamp:
             G = np.minimum(G, 1.0)
+        R = op.forward(F, G)
+        hist.append({"iteration": k + 1, "energy": energy(R), "seconds": time.perf_counter() - t0})
+    return F, G, hist, e0
+
+
+def reference_mm_factorize(views, eyes, display: Display, *, front, rear, beta, iterations: int,
+                           mask=None, ray_gain=None, clamp: bool = True, relax: float = 1.0,
+                           op: ReferenceOperator | None = None):
+    """The ``"mm-jacobi"`` block-coordinate MM updates in float64 (the reference).
+
+    Per half-step, for the block X with the other layer O fixed::
+
+        num = A_Xᵀ(W g βL),  den = A_Xᵀ(W g² R),  D = A_Xᵀ(W g² R₁)  (R₁: R with X ≡ 1)
+        X ← clip(X + ω (num − den) / D, 0, 1)    (clamp=False: [0, ∞); D = 0: X ← 1)
+
+    ``D = H·1`` with ``H = A_Xᵀ W g² A_X`` the block's Hessian (non-negative entries), a
+    separable majoriser of the quadratic (``docs/factorization.md``, *mm-jacobi*); ``relax`` is
+    ω. Parameters and returns as :func:`reference_factorize` (no ``eps``).
+    """
+    op = op or ReferenceOperator(eyes, display, mask)
+    N, H, W = op.N, op.H, op.W
+    L = np.asarray(views, dtype=np.float64)
+    b = np.broadcast_to(np.asarray(beta, dtype=np.float64), (N, H, W))[..., None]
+    Wm = op.mask[..., None].astype(np.float64)
+    g = 1.0 if ray_gain is None else np.broadcast_to(np.asarray(ray_gain, np.float64), (N, H, W, 3))
+    BL = Wm * g * b * L
+    F = np.array(front, dtype=np.float64)
+    G = np.array(rear, dtype=np.float64)
+    ones = np.ones_like(F)
+
+    def energy(R):
+        return 0.5 * float(np.sum(Wm * (b * L - g * R) ** 2))
+
+    def update(X, num, den, D):
+        step = np.divide(num - den, D, out=np.zeros_like(X), where=D > 0)
+        X = np.maximum(X + relax * step, 0.0)
+        X = np.minimum(X, 1.0) if clamp else X
+        return np.where(D > 0, X, 1.0)
+
+    R = op.forward(F, G)
+    e0 = energy(R)
+    hist = []
+    for k in range(iterations):
+        t0 = time.perf_counter()
+        num, den = op.adjoint_pair("front", BL, Wm * g * g * R, G)
+        D = op.adjoint("front", Wm * g * g * op.forward(ones, G), G)
+        F = update(F, num, den, D)
+        R = op.forward(F, G)
+        num, den = op.adjoint_pair("rear", BL, Wm * g * g * R, F)
+        D = op.adjoint("rear", Wm * g * g * op.forward(F, ones), F)
+        G = update(G, num, den, D)
         R = op.forward(F, G)
         hist.append({"iteration": k + 1, "energy": energy(R), "seconds": time.perf_counter() - t0})
     return F, G, hist, e0

@@ -1,0 +1,244 @@
+"""``"mm-jacobi"``: block-coordinate majorise–minimise with the Jacobi (row-sum) bound (Dr.Jit).
+
+For one block X (the front layer, all T sub-frames, or the rear) with the other layer fixed,
+the energy ``E(X) = ½ Σ W ‖βL − g A_X X‖²`` is a convex quadratic with gradient
+``∇E = den − num`` (``num = A_Xᵀ(W g βL)``, ``den = A_Xᵀ(W g² R)``, the multiplicative
+update's numerator and denominator) and Hessian ``H = A_Xᵀ W g² A_X``, whose entries are all
+``>= 0`` (bilinear weights, masks and the other layer's samples are non-negative). The
+diagonal ``D = diag(H·1)`` therefore majorises H (``D − H`` is diagonally dominant with a
+non-negative diagonal, so positive semi-definite), and the separable quadratic
+``E(X₀) + ∇Eᵀ(X − X₀) + ½ (X − X₀)ᵀ D (X − X₀) >= E(X)`` is minimised over the box
+``[0, 1]`` texel by texel in closed form::
+
+    X ← clip(X + (num − den) / D, 0, 1),      D = H·1 = den(X ≡ 1)
+
+(``D = 0`` only where E does not depend on the value: no constrained ray reaches the texel,
+or the other layer is 0 on all that do; then ``num = den = 0`` and the value is set to 1, which
+leaves E unchanged and lets an all-zero start move: at ``F = G = 0`` every gradient vanishes, a
+stationary point no gradient step leaves). With the relaxation ``ω`` =
+``CoreOptions.mm_relax`` ∈ (0, 2) the step is ``ω (num − den) / D`` before the clip (default
+1, the exact minimiser of the majoriser). ``H·1`` is the denominator computed with the updated layer replaced by
+ones, i.e. ``A_Xᵀ(W g² R₁)`` with ``R₁ = (1/T) Σ_t O_t`` the other layer's samples summed: the
+ray pass that samples a layer also stores ``W g² R₁ / T`` per ray, and the texel pass gathers it
+next to the usual packets, so ``D`` costs no extra pass (``docs/factorization.md``,
+*mm-jacobi*).
+
+Guarantees: each half-step is an MM step, so the energy is non-increasing (with ``clamp=False``
+the box is ``[0, ∞)``); for ``0 < ω < 2`` it still decreases, by at least
+``(1/ω − ½) ‖ΔX‖²_D`` (projected-gradient argument in the D metric, ``docs/factorization.md``);
+zero is not absorbing (at ``X = 0`` the step is ``ω num / D >= 0``).
+
+References
+----------
+Lange, Hunter & Yang, "Optimization transfer using surrogate objective functions", J. Comput.
+Graph. Stat. 9 (2000) (MM principle); Böhning & Lindsay, "Monotonicity of quadratic
+approximation algorithms", Ann. Inst. Stat. Math. 40 (1988) (a fixed quadratic majoriser);
+Gillis & Glineur, "Accelerated multiplicative updates and hierarchical ALS algorithms for
+nonnegative matrix factorization", Neural Comput. 24 (2012) (block-coordinate NMF updates).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._common import FactorizeResult, Problem
+from .exact import ExactCore, FROZEN_STEPS, _masks
+from .options import CoreOptions
+
+__all__ = ["MMCore", "run"]
+
+
+class MMCore(ExactCore):
+    """Device state and kernels of the ``"mm-jacobi"`` method (the exact core's operator).
+
+    The same layout, tables, ray passes and gather adjoint as :class:`ExactCore`; the ray pass
+    also writes ``W g² R₁ / T`` per ray (4-float packets, ``R₁ = (1/T) Σ_t X_t`` of the layer
+    it samples) and the texel pass accumulates ``D = A_Xᵀ(W g² R₁)`` beside ``num`` and ``den``.
+    Parameters as for :class:`ExactCore`.
+    """
+
+    METHOD = "mm-jacobi"
+
+    # ------------------------------------------------------------------ kernels
+    def ray_pass(self, layer: str, other):
+        """As :meth:`ExactCore.ray_pass`; also leaves ``W g² R₁ / T`` of the sampled layer in
+        ``self._ones_packets`` (4-float packets per ray, lazy)."""
+        dr, m, T, C = self.dr, self.m, self.T, self.C
+        out, e, ep = super().ray_pass(layer, other)
+        idx, tx, ty, n = self._ray_coords()
+        # samples of this layer summed over t: R with the *other* layer ≡ 1 (used by the other
+        # layer's texel pass). Re-sampled here; Dr.Jit merges the identical gathers of the
+        # same kernel (common subexpressions).
+        s = self._bilinear(self.Fb if layer == "F" else self.Gb, layer, tx, ty, n)
+        invT = 1.0 / T
+        q = []
+        for c in range(3):
+            acc = s[c]
+            for t in range(1, T):
+                acc = acc + s[3 * t + c]
+            r1 = acc * invT
+            if self.gain is not None:
+                q.append(self.w * self.gain[c] * self.gain[c] * r1 * invT)
+            else:
+                q.append(self.w * (r1 * invT))
+        ones = dr.empty(m.Float, n * 4)
+        dr.scatter(ones, m.ArrayXf(q + [dr.zeros(m.Float, n)]), idx)
+        self._ones_packets = ones
+        return out, e, ep
+
+    def _texel_body(self, layer, i, l, k, ray, num, den, dsum=None):
+        """:meth:`ExactCore._texel_body` with a third accumulator, ``D = A_Xᵀ(W g² R₁)``.
+
+        Without ``dsum`` (the base class's two-accumulator calls, e.g. :meth:`ExactCore.adjoint`)
+        it is the base body."""
+        if dsum is None:
+            return super()._texel_body(layer, i, l, k, ray, num, den)
+        dr, m, tab = self.dr, self.m, self.tab
+        H, W, HW, C = self.H, self.W, self.HW, self.C
+        n = HW
+        ones = self._texel_ones
+        Kx, Ky = tab["Kx" + layer], tab["Ky" + layer]
+        bx = (i * W + k) * Kx
+        by = (i * H + l) * Ky
+        cols = [dr.gather(m.UInt32, tab["ix" + layer], bx + d) for d in range(Kx)]
+        wxs = [dr.gather(m.Float, tab["wx" + layer], bx + d) for d in range(Kx)]
+        rows = [dr.gather(m.UInt32, tab["iy" + layer], by + d) for d in range(Ky)]
+        wys = [dr.gather(m.Float, tab["wy" + layer], by + d) for d in range(Ky)]
+        rbase = [i * HW + rows[dy] * W for dy in range(Ky)]
+
+        def acc(num, den, dsum, dy, dx):
+            rid = rbase[dy] + cols[dx]
+            wgt = wys[dy] * wxs[dx]
+            pk = dr.gather(m.ArrayXf, ray, rid, shape=(self.PR, n))
+            yn = dr.gather(m.ArrayXf, self.yn, rid, shape=(4, n))
+            y1 = dr.gather(m.ArrayXf, ones, rid, shape=(4, n))
+            an = [wgt * yn[c] for c in range(3)]
+            ad = [wgt * pk[C + c] for c in range(3)]
+            a1 = [wgt * y1[c] for c in range(3)]
+            for q in range(C):
+                num[q] = dr.fma(pk[q], an[q % 3], num[q])
+                den[q] = dr.fma(pk[q], ad[q % 3], den[q])
+                dsum[q] = dr.fma(pk[q], a1[q % 3], dsum[q])
+
+        num, den, dsum = list(num), list(den), list(dsum)
+        bxs, bys = range(min(Kx, 2)), range(min(Ky, 2))
+        for dy in bys:
+            for dx in bxs:
+                acc(num, den, dsum, dy, dx)
+
+        def keep(num, den, dsum):
+            return num, den, dsum
+
+        for dx in range(2, Kx):
+            def extra_col(num, den, dsum, dx=dx):
+                num, den, dsum = list(num), list(den), list(dsum)
+                for dy in range(Ky):
+                    acc(num, den, dsum, dy, dx)
+                return num, den, dsum
+            num, den, dsum = (dr.if_stmt((num, den, dsum), wxs[dx] != 0, extra_col, keep)
+                              if self.options.branch_extra else extra_col(num, den, dsum))
+        for dy in range(2, Ky):
+            def extra_row(num, den, dsum, dy=dy):
+                num, den, dsum = list(num), list(den), list(dsum)
+                for dx in bxs:
+                    acc(num, den, dsum, dy, dx)
+                return num, den, dsum
+            num, den, dsum = (dr.if_stmt((num, den, dsum), wys[dy] != 0, extra_row, keep)
+                              if self.options.branch_extra else extra_row(num, den, dsum))
+        return num, den, dsum
+
+    def _adjoint_sums3(self, layer: str, ray, ones, q):
+        """``(num, den, D, texel)``: the gather adjoint of ``W g βL``, ``W g² R`` and ``W g² R₁``."""
+        dr, m = self.dr, self.m
+        W, HW, C = self.W, self.HW, self.C
+        n = HW
+        l = q // W
+        k = dr.gather(m.UInt32, self.tab["px" + layer], q - l * W)
+        texel = l * W + k
+        num = [dr.zeros(m.Float, n) for _ in range(C)]
+        den = [dr.zeros(m.Float, n) for _ in range(C)]
+        dsum = [dr.zeros(m.Float, n) for _ in range(C)]
+        self._texel_ones = ones
+        opt = self.options
+        if self.N <= (opt.unroll_views_rear if layer == "G" else opt.unroll_views):
+            for i in range(self.N):
+                num, den, dsum = self._texel_body(layer, i, l, k, ray, num, den, dsum)
+        else:
+            N = self.N
+
+            def cond(i, num, den, dsum):
+                return i < N
+
+            def body(i, num, den, dsum):
+                num, den, dsum = self._texel_body(layer, i, l, k, ray, num, den, dsum)
+                return i + 1, num, den, dsum
+
+            _, num, den, dsum = dr.while_loop(state=(dr.zeros(m.UInt32, n), num, den, dsum), cond=cond, body=body)
+        return num, den, dsum, texel
+
+    def texel_pass(self, layer: str, ray, ones=None):
+        """MM update of ``layer`` from the other layer's ray packets ``ray`` and its ``W g² R₁ / T``
+        packets ``ones`` (default: those the last ray pass left)."""
+        dr, m = self.dr, self.m
+        HW, C = self.HW, self.C
+        n = HW
+        ones = self._ones_packets if ones is None else ones
+        q = dr.arange(m.UInt32, n)
+        num, den, dsum, texel = self._adjoint_sums3(layer, ray, ones, q)
+        X = self.Fb if layer == "F" else self.Gb
+        old = dr.gather(m.ArrayXf, X, texel, shape=(self.PL, n))
+        new = []
+        omega = float(self.options.mm_relax)
+        for c in range(C):
+            v = dr.maximum(dr.fma((num[c] - den[c]) / dsum[c], omega, old[c]), 0.0)
+            if self.clamp:
+                v = dr.minimum(v, 1.0)
+            # D = 0: no constrained ray sees this value (or the other layer is 0 on all of them),
+            # so E does not depend on it; open it fully (energy-neutral; lets an all-zero start move)
+            new.append(dr.select(dsum[c] > 0, v, 1.0))
+        new += [dr.zeros(m.Float, n)] * (self.PL - C)
+        out = dr.empty(m.Float, n * self.PL)
+        dr.scatter(out, m.ArrayXf(new), texel)
+        dr.eval(out)
+        if layer == "F":
+            self.Fb = out
+        else:
+            self.Gb = out
+
+    def _static(self) -> tuple:
+        return super()._static() + (("mm_relax", float(self.options.mm_relax)),)
+
+    def _step(self, consts, Fb, Gb, Fs):
+        """One iteration (F then G half-step), as :meth:`ExactCore._step`."""
+        saved = (dict(self.tab), self._consts(), self.Fb, self.Gb)
+        try:
+            self._bind(consts)
+            self.Fb, self.Gb = Fb, Gb
+            Gs, e, ep = self.ray_pass("G", Fs)
+            G1 = self._ones_packets
+            acc = self._energy_acc(e, ep)
+            self.dr.eval(Gs, G1, acc)
+            self.texel_pass("F", Gs, G1)
+            Fs, _, _ = self.ray_pass("F", Gs)
+            F1 = self._ones_packets
+            self.dr.eval(Fs, F1)
+            self.texel_pass("G", Fs, F1)
+            out = (self.Fb, self.Gb, Fs, acc)
+        finally:
+            self.tab = saved[0]
+            self._bind(saved[1])
+            self.Fb, self.Gb = saved[2], saved[3]
+            self._ones_packets = self._texel_ones = None
+        return out
+
+
+def run(prob: Problem, *, backend=None, callback=None, history_psnr=True,
+        options: CoreOptions | None = None) -> FactorizeResult:
+    """Factorize ``prob`` with ``"mm-jacobi"`` (``options``: :class:`CoreOptions`)."""
+    core = MMCore(prob, backend, history_psnr=history_psnr, options=options)
+    core.upload_layers(prob.front0, prob.rear0)
+    e0, hist = core.iterate(prob.iterations, callback)
+    front, rear = core.download_layers()
+    return FactorizeResult(masks=_masks(prob, front, rear, MMCore.METHOD), history=hist, initial_energy=e0,
+                           method=MMCore.METHOD, backend=core.backend,
+                           unclamped=None if prob.clamp else (front, rear))
