@@ -12,7 +12,7 @@ import pytest
 
 import lfsim
 from lfsim.factorization import METHODS, CoreOptions, factorize
-from lfsim.factorization._common import INIT_OPTIONS, prepare, split_init
+from lfsim.factorization._common import INIT_OPTIONS, INIT_PERTURBATION, prepare, split_init
 from lfsim.factorization.mm import MMCore
 from lfsim.factorization.reference import ReferenceOperator, reference_mm_factorize
 from lfsim.synthetic import planes_views
@@ -216,14 +216,15 @@ def test_freeze_and_unrolled_variants_identical(tiny):
 # --------------------------------------------------------------------------- initialisation
 def test_split_init_is_sqrt_of_target_for_flat_scene(tiny):
     """A uniform target c on every ray: every reached texel of both layers is √(βc), perturbed
-    downwards by at most the documented 10 %."""
+    downwards by at most the documented fraction δ."""
     d, eyes, _ = tiny
     views = np.full((2,) + d.shape + (3,), 0.6, np.float32)
     prob = prepare(views, eyes, d, rank=3, beta=0.5, iterations=0, init="split", seed=4)
     for X in (prob.front0, prob.rear0):
         assert X.shape == (3,) + d.shape + (3,)
         assert X.max() <= np.sqrt(0.3) + 1e-6
-        assert X.min() >= 0.9 * np.sqrt(0.3) - 1e-6
+        assert X.min() >= (1 - INIT_PERTURBATION) * np.sqrt(0.3) - 1e-6
+        assert X.min() < (1 - 0.9 * INIT_PERTURBATION) * np.sqrt(0.3)     # the perturbation is applied
         assert np.ptp(X[0] / X[1]) > 0                          # sub-frames differ
     prob2 = prepare(views, eyes, d, rank=3, beta=0.5, iterations=0, init="split", seed=4)
     np.testing.assert_array_equal(prob2.front0, prob.front0)

@@ -11,6 +11,9 @@ Measured side by side in one process (DESIGN.md §6, issue 2):
 * the floor: floating-point operations per iteration over the machine's stated float32 FMA peak
   and over its measured float32 rate (numpy matmul), and the compulsory memory traffic per
   iteration over the measured copy bandwidth; the core's time is printed as a multiple of each;
+* time to quality (:func:`time_to_quality`): wall time and iterations of ``"mm-jacobi"`` (ω = 1
+  and the relaxed ω = 1.9, each from the random, split and rank-1 starts) to reach the PSNR that
+  ``"exact"`` reaches in 100 iterations from the random start, side by side;
 * how far the reproduced paper shader (``"paper-shader"``) is from ``"exact"`` in PSNR, energy
   and masks after the same iterations from the same init (:func:`lfsim.factorization.compare_methods`).
 
@@ -24,7 +27,7 @@ import time
 
 import numpy as np
 
-__all__ = ["run", "flops_per_iteration", "bytes_per_iteration"]
+__all__ = ["run", "flops_per_iteration", "bytes_per_iteration", "time_to_quality"]
 
 
 def _eyes(n: int) -> np.ndarray:
@@ -278,6 +281,91 @@ def _shader_vs_exact(quick: bool) -> dict:
     return {"width": W, "height": H, "rank": 4, "views": 2, "iterations": K, "beta": beta, **out}
 
 
+def time_to_quality(W: int = 480, H: int = 270, *, T: int = 4, iterations: int = 100, budgets=(20, 100),
+                    backend=None, verbose: bool = True) -> dict:
+    """Iterations and wall time of each method/start to reach the PSNR ``"exact"`` reaches in
+    ``iterations`` iterations (random start); PSNR at the iteration ``budgets``.
+
+    Problem: three textured planes (:func:`lfsim.synthetic.planes_views`, depths −3, 0, +2 cm),
+    ``W``×``H`` crop of the prototype, two eyes at 75 cm, rank ``T``, paper β = 0.5
+    (:func:`lfsim.beta_from_paper`). Every configuration runs once first for 2 iterations
+    (kernel compilation and the frozen recording excluded), then is timed; the wall time to
+    quality is the sum of the ``seconds`` of the iterations up to the first reaching the
+    target, plus, for the ``"split"`` and ``"rank1"`` starts, the time of computing the start
+    (host numpy, and for ``"rank1"`` its 20 rank-1 iterations). All runs in one process,
+    interleaved on one machine.
+
+    Returns
+    -------
+    dict
+        ``target_psnr_db``, ``exact_seconds`` and per configuration ``runs[name]`` with
+        ``psnr_db`` at each budget, ``iterations_to_target`` (None: not reached within
+        ``iterations``), ``seconds_to_target``, ``init_seconds`` and ``speedup`` (exact's time
+        over this one's).
+    """
+    from ..factorization import CoreOptions, factorize
+    from ..factorization._common import prepare
+    from ..geometry import Display, eyes_from_head
+    from ..masks import beta_from_paper
+    from ..synthetic import planes_views
+
+    d = Display.prototype().crop(W, H)
+    eyes = eyes_from_head([0.0, 0.0, 0.75])
+    views = planes_views(eyes, d, seed=0)
+    beta = beta_from_paper(0.5, T)
+    configs = [("exact/random", "exact", "random", 1.0)]
+    for omega in (1.0, 1.9):
+        for init in ("random", "split", "rank1"):
+            configs.append((f"mm-jacobi(w={omega})/{init}", "mm-jacobi", init, omega))
+    common = dict(rank=T, beta=beta, seed=0, backend=backend, history_psnr=True)
+    for _, method, _, omega in configs:                          # compile / record once
+        factorize(views, eyes, d, iterations=2, method=method, init="rank1",
+                  options=CoreOptions(mm_relax=omega), **common)
+    runs = {}
+    for name, method, init, omega in configs:
+        t0 = time.perf_counter()
+        if init == "random":
+            start = None
+        elif init == "split":
+            p = prepare(views, eyes, d, rank=T, beta=beta, iterations=0, init="split", seed=0)
+            start = (p.front0, p.rear0)
+        else:
+            from ..factorization import _rank1_start
+            start = _rank1_start(views, eyes, d, rank=T, beta=beta, seed=0, clamp=True, backend=backend,
+                                 weights=None, ray_gain=None, eps=1e-9, options=CoreOptions())
+        init_s = time.perf_counter() - t0 if start is not None else 0.0
+        res = factorize(views, eyes, d, iterations=iterations, method=method, init=start,
+                        options=CoreOptions(mm_relax=omega), **common)
+        runs[name] = {"method": method, "init": init, "mm_relax": omega, "init_seconds": init_s,
+                      "psnr": [h["psnr_db"] for h in res.history], "seconds": [h["seconds"] for h in res.history]}
+    ex = runs["exact/random"]
+    target = ex["psnr"][-1]
+    exact_s = float(np.sum(ex["seconds"]))
+    out = {"width": W, "height": H, "rank": T, "views": 2, "beta": beta, "iterations": iterations,
+           "target_psnr_db": target, "exact_seconds": exact_s, "runs": {}}
+    if verbose:
+        print(f"time to quality ({W}x{H}, T={T}, 2 eyes at 75 cm, three planes, beta_paper=0.5): target = exact's "
+              f"PSNR after {iterations} it = {target:.2f} dB in {exact_s:.2f} s", flush=True)
+        print(f"{'method/start':>26} " + " ".join(f"{'PSNR@' + str(b):>9}" for b in budgets)
+              + f" {'it->target':>10} {'s->target':>9} {'init s':>7} {'speedup':>7}", flush=True)
+    for name, r in runs.items():
+        psnr = np.asarray(r["psnr"])
+        hit = np.nonzero(psnr >= target - 1e-9)[0]
+        k = int(hit[0]) + 1 if hit.size else None
+        secs = None if k is None else float(np.sum(r["seconds"][:k])) + r["init_seconds"]
+        row = {"method": r["method"], "init": r["init"], "mm_relax": r["mm_relax"],
+               "psnr_db": {int(b): float(psnr[b - 1]) for b in budgets if b <= len(psnr)},
+               "iterations_to_target": k, "seconds_to_target": secs, "init_seconds": r["init_seconds"],
+               "seconds_per_iteration": float(np.median(r["seconds"][1:])),
+               "speedup": None if secs is None else exact_s / secs}
+        out["runs"][name] = row
+        if verbose:
+            print(f"{name:>26} " + " ".join(f"{row['psnr_db'].get(int(b), float('nan')):>9.2f}" for b in budgets)
+                  + f" {'-' if k is None else k:>10} {'-' if secs is None else f'{secs:.2f}':>9} "
+                  f"{r['init_seconds']:>7.2f} {'-' if secs is None else f'{exact_s / secs:.1f}x':>7}", flush=True)
+    return out
+
+
 def run(quick: bool = False) -> dict:
     """Run the benchmark; prints a table and returns a JSON-serialisable record."""
     import drjit as dr
@@ -316,7 +404,8 @@ def run(quick: bool = False) -> dict:
     ips = _realtime(quick, peaks)
     live = _live_loop(quick)
     shader = _shader_vs_exact(quick)
-    return {"cases": rows, "realtime": ips, "live_loop": live, "machine_peaks": peaks,
+    ttq = time_to_quality(240, 135, iterations=40, budgets=(20, 40)) if quick else time_to_quality()
+    return {"time_to_quality": ttq, "cases": rows, "realtime": ips, "live_loop": live, "machine_peaks": peaks,
             "paper_shader_vs_exact": shader, "load_average": _loadavg(),
             "drjit_threads": int(dr.thread_count()),
             "notes": "core = lfsim.factorize 'exact' on Dr.Jit LLVM (float32); reference = scipy.sparse "

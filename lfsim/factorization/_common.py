@@ -24,10 +24,12 @@ INIT_RANGE = (0.1, 1.0)
 INIT_OPTIONS = ("random", "rank1", "split")
 
 #: Sub-frame perturbation of the ``"split"`` and ``"rank1"`` starts: sub-frame t of each layer
-#: is multiplied by a seeded factor uniform on [1 − δ, 1] per value (δ below; assumption: large
-#: enough to break the symmetry of identical sub-frames, which every update here preserves, and
-#: small enough to keep the start's energy).
-INIT_PERTURBATION = 0.1
+#: is multiplied by a seeded factor uniform on [1 − δ, 1] per value (δ below). It breaks the
+#: symmetry of identical sub-frames, which every update here preserves. Measured (120×68 three
+#: planes, T = 4, two eyes, paper β = 0.5, mm-jacobi ω = 1.9, PSNR after 100 iterations, split /
+#: rank1): δ = 0.1: 55.4 / 55.3 dB, 0.3: 60.3 / 59.1, 0.6: 63.2 / 60.8, 0.9: 62.7 / 60.8; random
+#: start 58.3 dB (docs/factorization.md, *Initialisation*).
+INIT_PERTURBATION = 0.6
 
 #: Iterations of the rank-1 ``"mm-jacobi"`` solve (from ``"split"``) behind ``init="rank1"``.
 RANK1_ITERATIONS = 20
