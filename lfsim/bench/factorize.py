@@ -300,8 +300,9 @@ def time_to_quality(W: int = 480, H: int = 270, *, T: int = 4, iterations: int =
     dict
         ``target_psnr_db``, ``exact_seconds`` and per configuration ``runs[name]`` with
         ``psnr_db`` at each budget, ``iterations_to_target`` (None: not reached within
-        ``iterations``), ``seconds_to_target``, ``init_seconds`` and ``speedup`` (exact's time
-        over this one's).
+        ``iterations``), ``seconds_to_target``, ``init_seconds``, ``speedup`` (exact's time
+        over this one's) and ``speedup_median`` (the same from iterations × median seconds
+        per iteration, robust to load spikes on a shared machine).
     """
     from ..factorization import CoreOptions, factorize
     from ..factorization._common import prepare
@@ -341,28 +342,35 @@ def time_to_quality(W: int = 480, H: int = 270, *, T: int = 4, iterations: int =
     ex = runs["exact/random"]
     target = ex["psnr"][-1]
     exact_s = float(np.sum(ex["seconds"]))
+    ex_med = float(np.median(ex["seconds"][1:]))
     out = {"width": W, "height": H, "rank": T, "views": 2, "beta": beta, "iterations": iterations,
            "target_psnr_db": target, "exact_seconds": exact_s, "runs": {}}
     if verbose:
         print(f"time to quality ({W}x{H}, T={T}, 2 eyes at 75 cm, three planes, beta_paper=0.5): target = exact's "
               f"PSNR after {iterations} it = {target:.2f} dB in {exact_s:.2f} s", flush=True)
         print(f"{'method/start':>26} " + " ".join(f"{'PSNR@' + str(b):>9}" for b in budgets)
-              + f" {'it->target':>10} {'s->target':>9} {'init s':>7} {'speedup':>7}", flush=True)
+              + f" {'it->target':>10} {'s->target':>9} {'init s':>7} {'speedup':>7} {'(median)':>8}", flush=True)
     for name, r in runs.items():
         psnr = np.asarray(r["psnr"])
         hit = np.nonzero(psnr >= target - 1e-9)[0]
         k = int(hit[0]) + 1 if hit.size else None
         secs = None if k is None else float(np.sum(r["seconds"][:k])) + r["init_seconds"]
+        med = float(np.median(r["seconds"][1:]))
         row = {"method": r["method"], "init": r["init"], "mm_relax": r["mm_relax"],
                "psnr_db": {int(b): float(psnr[b - 1]) for b in budgets if b <= len(psnr)},
                "iterations_to_target": k, "seconds_to_target": secs, "init_seconds": r["init_seconds"],
-               "seconds_per_iteration": float(np.median(r["seconds"][1:])),
-               "speedup": None if secs is None else exact_s / secs}
+               "seconds_per_iteration": med,
+               "speedup": None if secs is None else exact_s / secs,
+               # robust to a loaded machine: iterations × median seconds per iteration (+ start)
+               "speedup_median": None if k is None else (iterations * ex_med) / (k * med + r["init_seconds"]),
+               "psnr_history": [float(x) for x in psnr], "seconds_history": [float(x) for x in r["seconds"]]}
         out["runs"][name] = row
+        sm = row["speedup_median"]
         if verbose:
             print(f"{name:>26} " + " ".join(f"{row['psnr_db'].get(int(b), float('nan')):>9.2f}" for b in budgets)
                   + f" {'-' if k is None else k:>10} {'-' if secs is None else f'{secs:.2f}':>9} "
-                  f"{r['init_seconds']:>7.2f} {'-' if secs is None else f'{exact_s / secs:.1f}x':>7}", flush=True)
+                  f"{r['init_seconds']:>7.2f} {'-' if secs is None else f'{exact_s / secs:.1f}x':>7} "
+                  f"{'-' if k is None else f'{sm:.1f}x':>8}", flush=True)
     return out
 
 

@@ -62,28 +62,40 @@ class MMCore(ExactCore):
     # ------------------------------------------------------------------ kernels
     def ray_pass(self, layer: str, other):
         """As :meth:`ExactCore.ray_pass`; also leaves ``W g² R₁ / T`` of the sampled layer in
-        ``self._ones_packets`` (4-float packets per ray, lazy)."""
+        ``self._ones_packets`` (4-float packets per ray, lazy): R with the *other* layer ≡ 1,
+        which the other layer's texel pass needs for its bound ``D``."""
         dr, m, T, C = self.dr, self.m, self.T, self.C
-        out, e, ep = super().ray_pass(layer, other)
         idx, tx, ty, n = self._ray_coords()
-        # samples of this layer summed over t: R with the *other* layer ≡ 1 (used by the other
-        # layer's texel pass). Re-sampled here; Dr.Jit merges the identical gathers of the
-        # same kernel (common subexpressions).
         s = self._bilinear(self.Fb if layer == "F" else self.Gb, layer, tx, ty, n)
+        o = dr.gather(m.ArrayXf, other, idx, shape=(self.PR, n))
         invT = 1.0 / T
-        q = []
+        R, R1 = [], []
         for c in range(3):
-            acc = s[c]
+            acc = s[c] * o[c]
+            one = s[c]
             for t in range(1, T):
-                acc = acc + s[3 * t + c]
-            r1 = acc * invT
-            if self.gain is not None:
-                q.append(self.w * self.gain[c] * self.gain[c] * r1 * invT)
-            else:
-                q.append(self.w * (r1 * invT))
+                acc = dr.fma(s[3 * t + c], o[3 * t + c], acc)
+                one = one + s[3 * t + c]
+            R.append(acc * invT)
+            R1.append(one * invT)
+        w = self.w
+        if self.gain is not None:
+            gR = [self.gain[c] * R[c] for c in range(3)]
+            yd = [w * self.gain[c] * gR[c] * invT for c in range(3)]
+            q = [w * self.gain[c] * self.gain[c] * R1[c] * invT for c in range(3)]
+        else:
+            gR = R
+            yd = [w * (R[c] * invT) for c in range(3)]
+            q = [w * (R1[c] * invT) for c in range(3)]
+        d = [self.BL[c] - gR[c] for c in range(3)]
+        e = w * dr.fma(d[0], d[0], dr.fma(d[1], d[1], d[2] * d[2]))
+        pad = [dr.zeros(m.Float, n)] * (self.PR - C - 3)
+        out = dr.empty(m.Float, n * self.PR)
+        dr.scatter(out, m.ArrayXf(s + yd + pad), idx)
         ones = dr.empty(m.Float, n * 4)
         dr.scatter(ones, m.ArrayXf(q + [dr.zeros(m.Float, n)]), idx)
         self._ones_packets = ones
+        ep = e * self.invb2 if self.psnr else None
         return out, e, ep
 
     def _texel_body(self, layer, i, l, k, ray, num, den, dsum=None):
