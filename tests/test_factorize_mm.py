@@ -301,3 +301,18 @@ def test_cuda_matches_llvm(tiny):
     b = factorize(views, eyes, d, rank=3, beta=0.5, iterations=5, method="mm-jacobi", backend="cuda")
     np.testing.assert_allclose(b.masks.front, a.masks.front, atol=1e-4)
     assert b.energy == pytest.approx(a.energy, rel=1e-4)
+
+
+# --------------------------------------------------------------------------- bench
+@pytest.mark.slow
+def test_time_to_quality_bench_small():
+    from lfsim.bench.factorize import time_to_quality
+
+    r = time_to_quality(24, 16, iterations=5, budgets=(2, 5), verbose=False)
+    ex = r["runs"]["exact/random"]
+    assert ex["iterations_to_target"] == 5 and ex["speedup"] == pytest.approx(1.0)
+    assert r["target_psnr_db"] == pytest.approx(ex["psnr_db"][5])
+    for row in r["runs"].values():
+        assert np.all(np.isfinite(row["psnr_history"])) and len(row["psnr_history"]) == 5
+        k = row["iterations_to_target"]
+        assert k is None or row["psnr_history"][k - 1] >= r["target_psnr_db"] - 1e-9
