@@ -11,8 +11,9 @@ Measured side by side in one process (DESIGN.md §6, issue 2):
 * the floor: floating-point operations per iteration over the machine's stated float32 FMA peak
   and over its measured float32 rate (numpy matmul), and the compulsory memory traffic per
   iteration over the measured copy bandwidth; the core's time is printed as a multiple of each;
-* time to quality (:func:`time_to_quality`): wall time and iterations of ``"mm-jacobi"`` (ω = 1
-  and the relaxed ω = 1.9, each from the random, split and rank-1 starts) to reach the PSNR that
+* time to quality (:func:`time_to_quality`): wall time and iterations of ``"exact"`` from the
+  split start and of ``"mm-jacobi"`` (ω = 1 and the relaxed ω = 1.9, each from the random, split
+  and rank-1 starts) to reach the PSNR that
   ``"exact"`` reaches in 100 iterations from the random start, side by side;
 * how far the reproduced paper shader (``"paper-shader"``) is from ``"exact"`` in PSNR, energy
   and masks after the same iterations from the same init (:func:`lfsim.factorization.compare_methods`).
@@ -314,7 +315,7 @@ def time_to_quality(W: int = 480, H: int = 270, *, T: int = 4, iterations: int =
     eyes = eyes_from_head([0.0, 0.0, 0.75])
     views = planes_views(eyes, d, seed=0)
     beta = beta_from_paper(0.5, T)
-    configs = [("exact/random", "exact", "random", 1.0)]
+    configs = [("exact/random", "exact", "random", 1.0), ("exact/split", "exact", "split", 1.0)]
     for omega in (1.0, 1.9):
         for init in ("random", "split", "rank1"):
             configs.append((f"mm-jacobi(w={omega})/{init}", "mm-jacobi", init, omega))
