@@ -206,8 +206,9 @@ def test_no_nan_with_black_targets_zero_gain_and_empty_views(tiny):
 def test_freeze_and_unrolled_variants_identical(tiny):
     d, eyes, views = tiny
     runs = [factorize(views, eyes, d, rank=2, beta=0.4, iterations=4, method="mm-jacobi", seed=3,
-                      options=CoreOptions(**kw)) for kw in ({}, {"freeze": False}, {"unroll_views": 0,
-                                                                                     "unroll_views_rear": 0})]
+                      options=CoreOptions(**kw))
+            for kw in ({}, {"freeze": False}, {"unroll_views": 0, "unroll_views_rear": 0},
+                       {"branch_extra": False}, {"energy_reduce": "local", "fused_energy": False})]
     for r in runs[1:]:
         np.testing.assert_array_equal(r.masks.front, runs[0].masks.front)
         np.testing.assert_array_equal(r.masks.rear, runs[0].masks.rear)
