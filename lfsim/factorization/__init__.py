@@ -28,6 +28,7 @@ from ..masks import Masks
 from ._common import INIT_RANGE, FactorizeResult, check_size, estimate_bytes, prepare, target_warnings
 from . import exact as _exact
 from . import paper_shader as _paper_shader
+from . import adam as _adam
 from .compare import compare_methods
 from .exact import Factorizer, RayOperator
 from .options import DEFAULT_OPTIONS, CoreOptions, resolve_options
@@ -40,6 +41,7 @@ __all__ = ["factorize", "Factorizer", "FactorizeResult", "METHODS", "reconstruct
 METHODS = {
     "exact": _exact.run,
     "paper-shader": _paper_shader.run,
+    "adam-ad": _adam.run,
 }
 
 

@@ -14,6 +14,7 @@ Pass them as keyword-only arguments, Dr.Jit style, or as a whole :class:`CoreOpt
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 __all__ = ["CoreOptions", "DEFAULT_OPTIONS", "resolve_options"]
@@ -50,6 +51,14 @@ class CoreOptions:
         Rays (>= 1) per kernel launch of :func:`lfsim.reconstruct`: views are processed in
         groups of at most this many view pixels (at least one view per group), so memory stays
         bounded for hundreds of views.
+    adam_lr : float
+        Learning rate η (> 0) of method ``"adam-ad"`` (:mod:`lfsim.factorization.adam`), in
+        transmittance units per step. Unlike the other options it changes the result; default
+        0.1 from a sweep (``docs/factorization.md``, *adam-ad*).
+    adam_beta1, adam_beta2 : float
+        Adam's moment decay rates, in [0, 1); defaults 0.7 (swept; Kingma & Ba 2015 use 0.9) and 0.999.
+    adam_eps : float
+        Adam's ε (> 0) added to the root of the second moment.
     """
 
     freeze: bool = True
@@ -59,6 +68,10 @@ class CoreOptions:
     unroll_views: int = 8
     unroll_views_rear: int = 4
     reconstruct_rays: int = 1 << 23
+    adam_lr: float = 0.1
+    adam_beta1: float = 0.7
+    adam_beta2: float = 0.999
+    adam_eps: float = 1e-8
 
     def __post_init__(self):
         for name in ("freeze", "branch_extra", "fused_energy"):
@@ -71,6 +84,14 @@ class CoreOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
                 raise ValueError(f"option {name} must be an integer >= {lo}, got {v!r}")
+        for name, lo, hi in (("adam_lr", 0.0, math.inf), ("adam_beta1", 0.0, 1.0), ("adam_beta2", 0.0, 1.0),
+                             ("adam_eps", 0.0, math.inf)):
+            v = getattr(self, name)
+            ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+            ok = ok and (lo < v if name in ("adam_lr", "adam_eps") else lo <= v) and v < hi
+            if not ok:
+                rng = f"> {lo:g}" if name in ("adam_lr", "adam_eps") else f"in [{lo:g}, {hi:g})"
+                raise ValueError(f"option {name} must be a finite number {rng}, got {v!r}")
 
 
 #: The defaults (``CoreOptions()``).

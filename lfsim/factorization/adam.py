@@ -1,0 +1,268 @@
+"""``"adam-ad"``: projected Adam on the energy, gradients by Dr.Jit automatic differentiation.
+
+The energy of the problem (``docs/factorization.md``, *Problem*)::
+
+    E(F, G) = ½ Σ_i Σ_p W_i(p) ‖g_i(p) R_i(p) − β_i(p) L_i(p)‖²,   R = (1/T) Σ_t F_t(x_F) G_t(x_G)
+
+is written once as a Dr.Jit computation on the AD array types (``drjit.llvm.ad`` or
+``drjit.cuda.ad``, picked by the backend argument through :func:`lfsim.backends.jit_backend`):
+the forward map is the exact operator's bilinear packet sampling
+(:meth:`lfsim.factorization.exact.RayOperator._bilinear`), and ``dr.backward`` gives
+``∂E/∂F`` and ``∂E/∂G`` together (reverse mode: the gathers' adjoints are scatter-adds). Each
+iteration is one projected Adam step on both layers at once (Kingma & Ba 2015, Algorithm 1,
+with a projection onto the box after each step)::
+
+    g_k = ∇E(x_{k-1});   m_k = β₁ m_{k-1} + (1 − β₁) g_k;   v_k = β₂ v_{k-1} + (1 − β₂) g_k²
+    x_k = Π_[0,1]( x_{k-1} − η · (m_k / (1 − β₁^k)) / (√(v_k / (1 − β₂^k)) + ε) )
+
+with ``x = (F, G)`` and ``Π`` the clip to ``[0, 1]`` (``clamp=False``: to ``[0, ∞)``). All
+state (layers, moments) stays on the device; the bias corrections and the learning rate enter
+the kernels as opaque scalars, so every iteration reuses the same compiled kernels. The energy
+of the state before a step is the forward pass of that step (reduced in float64), so the
+energy of iteration ``k`` is known one step later and the last one costs one extra forward.
+
+Cost per iteration: one forward pass (8 packet gathers per ray) + its reverse (8 packet
+scatter-adds per ray, atomic) + elementwise moment updates on the ``2·H·W·P`` layer values,
+i.e. about 2–3 operator passes (the exact method's iteration is 4 kernels: 2 ray + 2 texel).
+
+Convergence: none beyond heuristics. E is a non-convex (bilinear) function of (F, G) and Adam
+is not a descent method, so the energy need not decrease monotonically (tests check that it
+falls far below the initial energy and that the last energy is close to the lowest seen). Zero
+is not absorbing (the step does not scale with the current value, unlike the multiplicative
+update), so an all-zero start moves.
+
+References
+----------
+Kingma & Ba, "Adam: A method for stochastic optimization", ICLR 2015, Algorithm 1.
+Chen et al., J. SID 22 (2014), §3.1 (the objective).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from ..backends import jit_backend as _backend
+from ._common import FactorizeResult, Problem
+from .exact import RayOperator, _masks
+from .options import DEFAULT_OPTIONS, CoreOptions, resolve_options
+
+__all__ = ["AdamCore", "run", "ADAM_OPTIONS", "FLOOR"]
+
+#: Lower bound of the projection box, transmittance. F = G = 0 is a stationary point of the
+#: bilinear energy (∂E/∂F ∝ G, ∂E/∂G ∝ F), so a gradient method started or projected exactly
+#: there never leaves it; Adam's step does not scale with the gradient's size, so any non-zero
+#: floor escapes at full speed. 1e-4 is an assumption, chosen below the dark state of an LCD
+#: (contrast ratios of 10³–10⁴, i.e. a floor of 1e-3 to 1e-4 per panel): the stack cannot
+#: show less anyway. The initial layers are lifted to it too.
+FLOOR = 1e-4
+
+#: The :class:`CoreOptions` fields this method reads; ``reconstruct_rays`` is read by
+#: :func:`lfsim.reconstruct` whatever the method. Any other field set away from its default is
+#: a ValueError (it tunes the exact core's kernels, which this method does not run).
+ADAM_OPTIONS = ("adam_lr", "adam_beta1", "adam_beta2", "adam_eps", "reconstruct_rays")
+
+
+def check_options(options: CoreOptions | None, method: str = "adam-ad") -> CoreOptions:
+    """``options`` resolved; ValueError naming the first option that does not apply to ``method``."""
+    options = resolve_options(options)
+    for f in dataclasses.fields(CoreOptions):
+        if f.name in ADAM_OPTIONS:
+            continue
+        v, d = getattr(options, f.name), getattr(DEFAULT_OPTIONS, f.name)
+        if v != d:
+            raise ValueError(f"option {f.name}={v!r} does not apply to method {method!r} (it tunes the exact "
+                             f"core's kernels); leave it at its default {d!r} or use method='exact'")
+    return options
+
+
+def _ad_module(backend):
+    dr, _ = _backend(backend)
+    if backend is None or str(backend).lower() == "llvm":
+        import drjit.llvm.ad as ad
+    else:
+        import drjit.cuda.ad as ad
+    return dr, ad
+
+
+class AdamCore(RayOperator):
+    """Device state of the ``"adam-ad"`` method for one problem: AD layers, moments, targets.
+
+    Parameters
+    ----------
+    prob : Problem
+        Validated inputs (:func:`._common.prepare`).
+    backend : {"llvm", "cuda"}, optional
+    history_psnr : bool
+        Also reduce the PSNR term with the energy.
+    options : CoreOptions, optional
+        Of the options, ``adam_lr``, ``adam_beta1``, ``adam_beta2`` and ``adam_eps`` are used
+        (:func:`check_options`).
+
+    Layers are packed like the exact core's (``H·W·P`` float32, P = next power of two of 3T,
+    padding 0: its gradient is 0, so it stays 0).
+    """
+
+    def __init__(self, prob: Problem, backend: str | None = None, *, history_psnr: bool = True,
+                 options: CoreOptions | None = None):
+        self.options = check_options(options)
+        super().__init__(prob.display, prob.rank, backend)
+        self.dr, self.m = _ad_module(backend)        # the same kernels, on the AD array types
+        self.prob = prob
+        self.psnr = bool(history_psnr)
+        self.clamp = bool(prob.clamp)
+        self.set_eyes(prob.eyes, prob.mask)
+        self._set_targets(prob)
+
+    def _set_targets(self, prob: Problem) -> None:
+        m, N, HW = self.m, self.N, self.HW
+        L = prob.views.reshape(N * HW, 3)
+        b = prob.beta.reshape(-1, 1)
+        BL = (b * L).astype(np.float32)
+        self.BL = [self._f32(BL[:, c]) for c in range(3)]
+        g = None if prob.gain is None else prob.gain.reshape(-1, 3)
+        self.gain = None if g is None else [self._f32(g[:, c]) for c in range(3)]
+        self.invb2 = self._f32(1.0 / (b[:, 0].astype(np.float64) ** 2))
+        self.n_constrained = int(self.mask.sum())
+        self.dr.eval(self.BL, self.gain, self.invb2)
+
+    # ------------------------------------------------------------------ energy
+    def ray_terms(self, Fb, Gb):
+        """Per-ray ``W‖gR − βL‖²`` (summed over RGB) of packed layers ``Fb``, ``Gb`` (lazy, AD)."""
+        dr, T = self.dr, self.T
+        idx, tx, ty, n = self._ray_coords()
+        fs = self._bilinear(Fb, "F", tx, ty, n)
+        gs = self._bilinear(Gb, "G", tx, ty, n)
+        e = None
+        for c in range(3):
+            acc = fs[c] * gs[c]
+            for t in range(1, T):
+                acc = dr.fma(fs[3 * t + c], gs[3 * t + c], acc)
+            R = acc * (1.0 / T)
+            gR = R if self.gain is None else self.gain[c] * R
+            d = gR - self.BL[c]
+            e = d * d if e is None else dr.fma(d, d, e)
+        return self.w * e
+
+    def _reduce(self, e):
+        """Lazy float64 sums ``(E, Σ W‖gR/β − L‖²)`` of detached per-ray terms ``e``."""
+        dr, m = self.dr, self.m
+        e = dr.detach(e)
+        E = dr.sum(m.Float64(e)) * 0.5
+        sq = dr.sum(m.Float64(e * self.invb2)) if self.psnr else None
+        return E, sq
+
+    def _psnr(self, sq):
+        if sq is None:
+            return None
+        mse = float(sq) / max(3 * self.n_constrained, 1)
+        return float("inf") if mse <= 0 else float(10.0 * math.log10(1.0 / mse))
+
+    def gradient(self, front, rear):
+        """``(E, ∂E/∂F, ∂E/∂G)`` at ``(T, H, W, 3)`` layers, by ``dr.backward`` (for tests).
+
+        Returns the energy (float) and two ``(T, H, W, 3)`` float32 gradients.
+        """
+        dr = self.dr
+        self.upload_layers(front, rear)
+        Fb, Gb = self.Fb, self.Gb
+        dr.enable_grad(Fb, Gb)
+        e = self.ray_terms(Fb, Gb)
+        dr.backward(dr.sum(e) * 0.5)
+        gF, gG = dr.grad(Fb), dr.grad(Gb)
+        E, _ = self._reduce(e)
+        dr.eval(gF, gG, E)
+        self.Fb, self.Gb = gF, gG
+        try:
+            out = self.download_layers()
+        finally:
+            self.Fb, self.Gb = dr.detach(Fb), dr.detach(Gb)
+        return float(E[0]), out[0], out[1]
+
+    # ------------------------------------------------------------------ Adam
+    def init_state(self) -> None:
+        """Zero moments and step count (call after :meth:`upload_layers`)."""
+        dr, m = self.dr, self.m
+        self.mF, self.vF = dr.zeros(m.Float, dr.width(self.Fb)), dr.zeros(m.Float, dr.width(self.Fb))
+        self.mG, self.vG = dr.zeros(m.Float, dr.width(self.Gb)), dr.zeros(m.Float, dr.width(self.Gb))
+        self.k = 0
+        dr.eval(self.mF, self.vF, self.mG, self.vG)
+
+    def step(self):
+        """One projected Adam step on both layers; returns the lazy (E, sq) of the state before it."""
+        dr, m, o = self.dr, self.m, self.options
+        self.k += 1
+        b1, b2 = o.adam_beta1, o.adam_beta2
+        # opaque scalars: the same kernels every iteration (literals would recompile)
+        lr = dr.opaque(m.Float, o.adam_lr)
+        c1 = dr.opaque(m.Float, 1.0 / (1.0 - b1 ** self.k))
+        c2 = dr.opaque(m.Float, 1.0 / (1.0 - b2 ** self.k))
+        eps = dr.opaque(m.Float, o.adam_eps)
+        Fb, Gb = self.Fb, self.Gb
+        dr.enable_grad(Fb, Gb)
+        e = self.ray_terms(Fb, Gb)
+        dr.backward(dr.sum(e) * 0.5)
+        E, sq = self._reduce(e)
+        hi = 1.0 if self.clamp else None
+        lo = FLOOR
+        out = []
+        for X, mX, vX in ((Fb, self.mF, self.vF), (Gb, self.mG, self.vG)):
+            gX = dr.grad(X)
+            X = dr.detach(X)
+            mX = dr.fma(mX, b1, gX * (1.0 - b1))
+            vX = dr.fma(vX, b2, (gX * gX) * (1.0 - b2))
+            X = X - lr * (mX * c1) / (dr.sqrt(vX * c2) + eps)
+            X = dr.maximum(X, lo) if hi is None else dr.clip(X, lo, hi)
+            out += [X, mX, vX]
+        self.Fb, self.mF, self.vF, self.Gb, self.mG, self.vG = out
+        dr.eval(self.Fb, self.mF, self.vF, self.Gb, self.mG, self.vG, E, sq)
+        return E, sq
+
+    def final_energy(self):
+        E, sq = self._reduce(self.ray_terms(self.Fb, self.Gb))
+        self.dr.eval(E, sq)
+        return E, sq
+
+    def iterate(self, iterations: int, callback=None):
+        """Run ``iterations`` Adam steps from the uploaded layers; returns ``(e0, history)``.
+
+        History entries as for the exact method: ``energy`` after iteration k (known one step
+        later; the last from an extra forward pass), ``psnr_db``, ``seconds`` (wall time of the
+        step computing iteration k; the entries sum to the wall time of the loop).
+        """
+        dr = self.dr
+        self.init_state()
+        hist, e0, step_seconds = [], None, 0.0
+        t0 = time.perf_counter()
+        for it in range(iterations + 1):
+            E, sq = self.step() if it < iterations else self.final_energy()
+            E = float(E[0])                       # the one host read per iteration
+            sq = None if sq is None else float(sq[0])
+            dr.sync_thread()
+            t1 = time.perf_counter()
+            if it == 0:
+                e0 = E
+            else:
+                seconds = step_seconds + (t1 - t0 if it == iterations else 0.0)
+                entry = {"iteration": it, "energy": E, "psnr_db": self._psnr(sq), "seconds": seconds}
+                hist.append(entry)
+                if callback is not None:
+                    callback(entry)
+            step_seconds = t1 - t0
+            t0 = time.perf_counter()
+        return e0, hist
+
+
+def run(prob: Problem, *, backend=None, callback=None, history_psnr=True,
+        options: CoreOptions | None = None) -> FactorizeResult:
+    """Factorize ``prob`` with projected Adam on Dr.Jit AD (``options``: :class:`CoreOptions`)."""
+    core = AdamCore(prob, backend, history_psnr=history_psnr, options=options)
+    core.upload_layers(np.maximum(prob.front0, FLOOR), np.maximum(prob.rear0, FLOOR))
+    e0, hist = core.iterate(prob.iterations, callback)
+    front, rear = core.download_layers()
+    return FactorizeResult(masks=_masks(prob, front, rear, "adam-ad"), history=hist, initial_energy=e0,
+                           method="adam-ad", backend=core.backend,
+                           unclamped=None if prob.clamp else (front, rear))
