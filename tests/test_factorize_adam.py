@@ -1,0 +1,191 @@
+"""Method "adam-ad": AD gradient vs the scipy.sparse reference, Adam steps vs numpy, behaviour."""
+
+import numpy as np
+import pytest
+
+import lfsim
+from lfsim.factorization import METHODS, CoreOptions, factorize
+from lfsim.factorization._common import prepare
+from lfsim.factorization.adam import FLOOR, AdamCore
+from lfsim.factorization.reference import ReferenceOperator
+from lfsim.synthetic import planes_views
+
+
+@pytest.fixture
+def tiny():
+    """A 16x12 window, three off-axis eyes at different distances (non-trivial taps)."""
+    display = lfsim.Display.prototype().crop(16, 12)
+    eyes = np.array([[-0.05, 0.02, 0.6], [0.04, -0.03, 0.8], [0.0, 0.05, 0.5]])
+    return display, eyes
+
+
+def _scipy_energy_grad(op, F, G, views, beta, gain):
+    """E and (∂E/∂F, ∂E/∂G) of ½ Σ W (gR − βL)² in float64 from the sparse matrices A_F, A_G.
+
+    ∂E/∂F_t = Σ_i A_F[i]ᵀ (W g (gR − βL) ⊙ (A_G[i] G_t) / T), and symmetrically for G.
+    """
+    T = F.shape[0]
+    N, H, W = op.N, op.H, op.W
+    Fb = np.moveaxis(F, 0, 2).reshape(H * W, T, 3).astype(np.float64)
+    Gb = np.moveaxis(G, 0, 2).reshape(H * W, T, 3).astype(np.float64)
+    b = np.broadcast_to(np.asarray(beta, np.float64), (N, H, W)).reshape(N, H * W, 1)
+    g = np.broadcast_to(np.asarray(gain, np.float64), (N, H, W, 3)).reshape(N, H * W, 3)
+    Wm = op.mask.reshape(N, H * W, 1).astype(np.float64)
+    L = views.reshape(N, H * W, 3).astype(np.float64)
+    E, gF, gG = 0.0, np.zeros_like(Fb), np.zeros_like(Gb)
+    for i in range(N):
+        fs = (op.A_F[i] @ Fb.reshape(H * W, -1)).reshape(H * W, T, 3)
+        gs = (op.A_G[i] @ Gb.reshape(H * W, -1)).reshape(H * W, T, 3)
+        R = (fs * gs).sum(axis=1) / T
+        d = g[i] * R - b[i] * L[i]
+        E += 0.5 * np.sum(Wm[i] * d * d)
+        res = (Wm[i] * g[i] * d)[:, None, :]                # (HW, 1, 3)
+        gF += (op.A_F[i].T @ (res * gs / T).reshape(H * W, -1)).reshape(H * W, T, 3)
+        gG += (op.A_G[i].T @ (res * fs / T).reshape(H * W, -1)).reshape(H * W, T, 3)
+    unb = lambda B: np.moveaxis(B.reshape(H, W, T, 3), 2, 0)
+    return E, unb(gF), unb(gG)
+
+
+def _case(display, eyes, T, seed):
+    rng = np.random.default_rng(seed)
+    H, W = display.shape
+    N = eyes.shape[0]
+    views = rng.uniform(0.05, 1.0, (N, H, W, 3)).astype(np.float32)
+    beta = rng.uniform(0.1, 0.4, (N, H, W)).astype(np.float32)
+    gain = rng.uniform(0.5, 1.0, (N, H, W, 3)).astype(np.float32)
+    F = rng.uniform(0.1, 1.0, (T, H, W, 3)).astype(np.float32)
+    G = rng.uniform(0.1, 1.0, (T, H, W, 3)).astype(np.float32)
+    return views, beta, gain, F, G
+
+
+def test_registered_on_ad_types(tiny):
+    display, eyes = tiny
+    assert "adam-ad" in METHODS
+    views, beta, gain, F, G = _case(display, eyes, 2, 0)
+    core = AdamCore(prepare(views, eyes, display, rank=2, beta=beta, iterations=0, ray_gain=gain))
+    assert core.m.__name__ == "drjit.llvm.ad"
+
+
+def test_ad_gradient_matches_scipy_reference(tiny):
+    """dr.backward's gradient = the analytic gradient of the float64 sparse operator (float32)."""
+    display, eyes = tiny
+    views, beta, gain, F, G = _case(display, eyes, 2, 1)
+    prob = prepare(views, eyes, display, rank=2, beta=beta, iterations=0, ray_gain=gain)
+    core = AdamCore(prob)
+    E, gF, gG = core.gradient(F, G)
+    op = ReferenceOperator(eyes, display, prob.mask)
+    E_ref, gF_ref, gG_ref = _scipy_energy_grad(op, F, G, views, beta, gain)
+    assert E == pytest.approx(E_ref, rel=1e-5)
+    for got, ref in ((gF, gF_ref), (gG, gG_ref)):
+        scale = np.abs(ref).max()
+        assert scale > 0
+        np.testing.assert_allclose(got, ref, rtol=1e-4, atol=1e-5 * scale)
+
+
+def _numpy_adam(op, F, G, views, beta, gain, steps, lr, b1, b2, eps):
+    """Projected Adam (Kingma & Ba 2015, Alg. 1) on (F, G) with the scipy gradient, float64."""
+    x = [np.maximum(F.astype(np.float64), FLOOR), np.maximum(G.astype(np.float64), FLOOR)]
+    m = [np.zeros_like(x[0]), np.zeros_like(x[1])]
+    v = [np.zeros_like(x[0]), np.zeros_like(x[1])]
+    energies = []
+    for k in range(1, steps + 1):
+        E, gF, gG = _scipy_energy_grad(op, x[0], x[1], views, beta, gain)
+        energies.append(E)
+        for j, gr in enumerate((gF, gG)):
+            m[j] = b1 * m[j] + (1 - b1) * gr
+            v[j] = b2 * v[j] + (1 - b2) * gr * gr
+            mh, vh = m[j] / (1 - b1 ** k), v[j] / (1 - b2 ** k)
+            x[j] = np.clip(x[j] - lr * mh / (np.sqrt(vh) + eps), FLOOR, 1.0)
+    energies.append(_scipy_energy_grad(op, x[0], x[1], views, beta, gain)[0])
+    return x[0], x[1], energies
+
+
+def test_steps_match_numpy_adam(tiny):
+    """Three iterations of the method = three steps of a numpy Adam on the scipy gradient.
+
+    ε is set near the gradients' size so the step is a smooth function of the gradient (with
+    ε → 0 the first step is lr·sign(g), which float32 rounding can flip where g ≈ 0).
+    """
+    display, eyes = tiny
+    views, beta, gain, F, G = _case(display, eyes, 2, 2)
+    F[0, :2] = 0.0                                         # lifted to the floor by both
+    prob = prepare(views, eyes, display, rank=2, beta=beta, iterations=0, ray_gain=gain)
+    op = ReferenceOperator(eyes, display, prob.mask)
+    _, gF, _ = _scipy_energy_grad(op, F, G, views, beta, gain)
+    opts = CoreOptions(adam_lr=0.05, adam_beta1=0.6, adam_beta2=0.95, adam_eps=float(np.abs(gF).mean()))
+    res = factorize(views, eyes, display, rank=2, beta=beta, iterations=3, method="adam-ad", init=(F, G),
+                    ray_gain=gain, options=opts)
+    F3, G3, energies = _numpy_adam(op, F, G, views, beta, gain, 3, opts.adam_lr, opts.adam_beta1,
+                                   opts.adam_beta2, opts.adam_eps)
+    np.testing.assert_allclose(res.masks.front, F3, atol=2e-5)
+    np.testing.assert_allclose(res.masks.rear, G3, atol=2e-5)
+    assert res.initial_energy == pytest.approx(energies[0], rel=1e-5)
+    assert [h["energy"] for h in res.history] == pytest.approx(energies[1:], rel=1e-4)
+    assert np.abs(res.masks.front - F).max() > 0.01             # the steps did move the layers
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_energy_falls_and_stays_finite(small_display, seed):
+    """Adam has no descent guarantee: the documented behaviour is checked instead — over 50
+    iterations on random cases the energy falls below 5 % of the initial one, every entry is
+    finite, and the last energy is within 2x of the lowest seen (no blow-up at the end)."""
+    rng = np.random.default_rng(seed)
+    H, W = small_display.shape
+    eyes = lfsim.eyes_from_head([rng.uniform(-0.05, 0.05), rng.uniform(-0.03, 0.03), rng.uniform(0.6, 0.9)])
+    views = rng.uniform(0.0, 1.0, (2, H, W, 3)).astype(np.float32)
+    res = factorize(views, eyes, small_display, rank=3, beta=0.3, iterations=50, method="adam-ad", seed=seed)
+    E = np.array([h["energy"] for h in res.history])
+    assert np.all(np.isfinite(E)) and np.all(np.isfinite([h["psnr_db"] for h in res.history]))
+    assert E[-1] < 0.05 * res.initial_energy
+    assert E[-1] <= 2.0 * E.min()
+    for X in (res.masks.front, res.masks.rear):
+        assert np.all(np.isfinite(X)) and X.min() >= FLOOR * (1 - 1e-6) and X.max() <= 1.0
+
+
+def test_zero_start_does_not_stall(small_display, two_eyes):
+    """F = G = 0 is stationary for the gradient; the floor gets Adam out, MU stays at ~5 dB."""
+    views = planes_views(two_eyes, small_display, seed=3)
+    z = np.zeros((4,) + small_display.shape + (3,), np.float32)
+    ad = factorize(views, two_eyes, small_display, rank=4, beta=0.2, iterations=40, method="adam-ad", init=(z, z))
+    mu = factorize(views, two_eyes, small_display, rank=4, beta=0.2, iterations=40, method="exact", init=(z, z))
+    assert mu.history[-1]["psnr_db"] < 6.0
+    assert ad.history[-1]["psnr_db"] > 25.0
+
+
+def test_known_optimum_is_reached(tiny):
+    """Targets = the product of known layers (β = 1): PSNR → high (the optimum has E = 0)."""
+    display, eyes = tiny
+    rng = np.random.default_rng(5)
+    H, W = display.shape
+    F = rng.uniform(0.3, 0.9, (2, H, W, 3))
+    G = rng.uniform(0.3, 0.9, (2, H, W, 3))
+    views = ReferenceOperator(eyes, display).forward(F, G).astype(np.float32)
+    res = factorize(views, eyes, display, rank=2, beta=1.0, iterations=400, method="adam-ad", seed=1,
+                    options=CoreOptions(adam_lr=0.02))
+    assert res.history[-1]["psnr_db"] > 40.0
+
+
+def test_bad_options(tiny):
+    display, eyes = tiny
+    views, *_ = _case(display, eyes, 2, 0)
+    with pytest.raises(ValueError, match="adam_lr must be a finite number > 0"):
+        CoreOptions(adam_lr=-0.1)
+    with pytest.raises(ValueError, match=r"adam_beta1 must be a finite number in \[0, 1\)"):
+        CoreOptions(adam_beta1=1.0)
+    with pytest.raises(ValueError, match="adam_eps"):
+        CoreOptions(adam_eps=float("nan"))
+    with pytest.raises(TypeError, match="unknown core option"):
+        lfsim.factorization.resolve_options(None, adam_lrate=0.1)
+    with pytest.raises(ValueError, match="option unroll_views=2 does not apply to method 'adam-ad'"):
+        factorize(views, eyes, display, rank=2, beta=0.2, iterations=1, method="adam-ad",
+                  options=CoreOptions(unroll_views=2))
+
+
+@pytest.mark.skipif(not __import__("drjit").has_backend(__import__("drjit").JitBackend.CUDA), reason="no CUDA")
+def test_cuda_matches_llvm(tiny):
+    display, eyes = tiny
+    views, beta, gain, F, G = _case(display, eyes, 2, 3)
+    kw = dict(rank=2, beta=beta, iterations=10, method="adam-ad", init=(F, G), ray_gain=gain)
+    a = factorize(views, eyes, display, **kw)
+    b = factorize(views, eyes, display, backend="cuda", **kw)
+    np.testing.assert_allclose(a.masks.front, b.masks.front, atol=1e-4)
