@@ -334,7 +334,7 @@ def test_lfsim_factorize_is_the_function_after_subpackage_import(small_display, 
 
 def test_methods_registry():
     assert set(METHODS) >= {"exact", "paper-shader"}
-    with pytest.raises(ValueError, match="valid methods: exact, paper-shader"):
+    with pytest.raises(ValueError, match=r"valid methods: (.*, )?exact, (.*, )?paper-shader"):
         factorize(np.zeros((1, 4, 4, 3)), [[0, 0, 0.7]], lfsim.Display.prototype().crop(4, 4), rank=1,
                   beta=1, iterations=1, method="nope")
 

@@ -66,6 +66,11 @@ FLOOR = 1e-4
 ADAM_OPTIONS = ("adam_lr", "adam_beta1", "adam_beta2", "adam_eps", "reconstruct_rays")
 
 
+#: ``drjit.ReduceMode`` of the gathers' adjoints (scatter-adds into the layer gradients), per
+#: backend: see ``docs/factorization.md`` (*adam-ad*) for the measurement.
+ADAM_REDUCE_MODE = {"llvm": "Expand", "cuda": "Auto"}
+
+
 def check_options(options: CoreOptions | None, method: str = "adam-ad") -> CoreOptions:
     """``options`` resolved; ValueError naming the first option that does not apply to ``method``."""
     options = resolve_options(options)
@@ -134,8 +139,8 @@ class AdamCore(RayOperator):
         """Per-ray ``W‖gR − βL‖²`` (summed over RGB) of packed layers ``Fb``, ``Gb`` (lazy, AD)."""
         dr, T = self.dr, self.T
         idx, tx, ty, n = self._ray_coords()
-        fs = self._bilinear(Fb, "F", tx, ty, n)
-        gs = self._bilinear(Gb, "G", tx, ty, n)
+        fs = self._sample(Fb, "F", tx, ty, n)
+        gs = self._sample(Gb, "G", tx, ty, n)
         e = None
         for c in range(3):
             acc = fs[c] * gs[c]
@@ -146,6 +151,27 @@ class AdamCore(RayOperator):
             d = gR - self.BL[c]
             e = d * d if e is None else dr.fma(d, d, e)
         return self.w * e
+
+    def _sample(self, buf, layer, tx, ty, n):
+        """Bilinear packet samples of ``buf`` along every ray (3T Floats), like
+        :meth:`RayOperator._bilinear`, with the reverse-mode scatter-add mode of the gathers
+        (``ADAM_REDUCE_MODE``)."""
+        dr, m, W, tab = self.dr, self.m, self.W, self.tab
+        mode = getattr(dr.ReduceMode, ADAM_REDUCE_MODE.get(self.backend, "Auto"))
+        jx = dr.gather(m.UInt32, tab["jx" + layer], tx)
+        fx = dr.gather(m.Float, tab["fx" + layer], tx)
+        jy = dr.gather(m.UInt32, tab["jy" + layer], ty)
+        fy = dr.gather(m.Float, tab["fy" + layer], ty)
+        base = jy * W + jx
+        P = self.PL
+        taps = [dr.gather(m.ArrayXf, buf, base + off, shape=(P, n), mode=mode) for off in (0, 1, W, W + 1)]
+        gx, gy = 1.0 - fx, 1.0 - fy
+        out = []
+        for k in range(self.C):
+            top = dr.fma(taps[0][k], gx, taps[1][k] * fx)
+            bot = dr.fma(taps[2][k], gx, taps[3][k] * fx)
+            out.append(dr.fma(top, gy, bot * fy))
+        return out
 
     def _reduce(self, e):
         """Lazy float64 sums ``(E, Σ W‖gR/β − L‖²)`` of detached per-ray terms ``e``."""
