@@ -42,6 +42,7 @@ METHODS = {
     "exact": _exact.run,
     "paper-shader": _paper_shader.run,
     "adam-ad": _adam.run,
+    "apg-ad": _adam.run_apg,
 }
 
 

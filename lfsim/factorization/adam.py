@@ -50,7 +50,7 @@ from ._common import FactorizeResult, Problem
 from .exact import RayOperator, _masks
 from .options import DEFAULT_OPTIONS, CoreOptions, resolve_options
 
-__all__ = ["AdamCore", "run", "ADAM_OPTIONS", "FLOOR"]
+__all__ = ["AdamCore", "APGCore", "run", "run_apg", "ADAM_OPTIONS", "FLOOR", "APG_STEP"]
 
 #: Lower bound of the projection box, transmittance. F = G = 0 is a stationary point of the
 #: bilinear energy (∂E/∂F ∝ G, ∂E/∂G ∝ F), so a gradient method started or projected exactly
@@ -291,4 +291,124 @@ def run(prob: Problem, *, backend=None, callback=None, history_psnr=True,
     front, rear = core.download_layers()
     return FactorizeResult(masks=_masks(prob, front, rear, "adam-ad"), history=hist, initial_energy=e0,
                            method="adam-ad", backend=core.backend,
+                           unclamped=None if prob.clamp else (front, rear))
+
+
+# ---------------------------------------------------------------------------------------------
+# "apg-ad": accelerated projected gradient with a diagonal majoriser, same AD energy
+# ---------------------------------------------------------------------------------------------
+#: Step factor τ of ``"apg-ad"``: the step is ``τ·∇E / D`` with D the per-block Jacobi
+#: majoriser. τ = 1 majorises each block's quadratic alone but both blocks move at once, and a
+#: two-block PSD quadratic satisfies H ≼ 2·blockdiag(H_FF, H_GG), hence ½ (measured: τ = 1
+#: diverges on the 64x48 case, ``docs/factorization.md``).
+APG_STEP = 0.5
+
+
+class APGCore(AdamCore):
+    """Device state of ``"apg-ad"``: projected gradient with Nesterov momentum, adaptive
+    restart and a diagonal (Jacobi) preconditioner, gradients by ``dr.backward``.
+
+    One iteration, with ``x = (F, G)``, ``Π`` the clip to ``[FLOOR, 1]``::
+
+        y   = Π(x_k + ((θ_k − 1)/θ_{k+1}) (x_k − x_{k−1})),   θ_{k+1} = (1 + √(1 + 4θ_k²))/2
+        x_{k+1} = Π(y − τ ∇E(y) / D(y))
+        if E(x_{k+1}) > E(x_k): θ_{k+1} = 1     (function-value restart)
+
+    with ``D_F,t = A_Fᵀ(W g² G_t(x_G) Σ_t' G_t'(x_G) / T²)`` (and symmetrically ``D_G``), the
+    row sums of the block Hessian ``A_Fᵀ diag(W g² G_t G_t' / T²) A_F`` (the bilinear taps of a
+    constrained ray sum to 1), i.e. a separable majoriser of each block's quadratic; ``D`` is the
+    gradient of a linear functional, one more reverse pass. Parameters as :class:`AdamCore`.
+    """
+
+    def diag(self, Fb, Gb):
+        """``(D_F, D_G)`` at packed layers ``Fb``, ``Gb`` (lazy; one forward + reverse pass)."""
+        dr, T = self.dr, self.T
+        idx, tx, ty, n = self._ray_coords()
+        Fb, Gb = dr.detach(Fb), dr.detach(Gb)
+        dr.enable_grad(Fb, Gb)
+        fs = self._sample(Fb, "F", tx, ty, n)
+        gs = self._sample(Gb, "G", tx, ty, n)
+        S = None
+        for c in range(3):
+            sf = dr.detach(sum(fs[3 * t + c] for t in range(T)))
+            sg = dr.detach(sum(gs[3 * t + c] for t in range(T)))
+            af = sum(fs[3 * t + c] * dr.detach(gs[3 * t + c]) for t in range(T))
+            ag = sum(dr.detach(fs[3 * t + c]) * gs[3 * t + c] for t in range(T))
+            g2 = 1.0 if self.gain is None else self.gain[c] * self.gain[c]
+            term = g2 * (af * sg + ag * sf)
+            S = term if S is None else S + term
+        dr.backward(dr.sum(self.w * S) * (1.0 / (T * T)))
+        return dr.grad(Fb), dr.grad(Gb)
+
+    def init_state(self) -> None:
+        self.prev = (self.Fb, self.Gb)
+        self.theta = 1.0
+        self.E_last = None
+        self.k = 0
+        self.restarts = 0
+
+    def step(self):
+        """One iteration; returns the (evaluated) ``(E, sq)`` of the new state."""
+        dr, m = self.dr, self.m
+        hi = 1.0 if self.clamp else None
+        proj = (lambda X: dr.maximum(X, FLOOR)) if hi is None else (lambda X: dr.clip(X, FLOOR, hi))
+        th_next = (1.0 + math.sqrt(1.0 + 4.0 * self.theta * self.theta)) / 2.0
+        mom = dr.opaque(m.Float, (self.theta - 1.0) / th_next)
+        tau = dr.opaque(m.Float, APG_STEP)
+        x = (self.Fb, self.Gb)
+        yF, yG = (dr.detach(proj(x[j] + mom * (x[j] - self.prev[j]))) for j in range(2))
+        dr.eval(yF, yG)
+        dF, dG = self.diag(yF, yG)
+        dr.enable_grad(yF, yG)
+        dr.backward(dr.sum(self.ray_terms(yF, yG)) * 0.5)
+        new = [proj(dr.detach(Y) - tau * dr.grad(Y) / (D + 1e-20)) for Y, D in ((yF, dF), (yG, dG))]
+        dr.eval(new)
+        E, sq = self._reduce(self.ray_terms(new[0], new[1]))
+        dr.eval(E, sq)
+        Ev = float(E[0])
+        if self.E_last is not None and Ev > self.E_last:
+            th_next = 1.0                          # adaptive restart (O'Donoghue & Candès 2015)
+            self.restarts += 1
+        self.prev, (self.Fb, self.Gb) = x, new
+        self.theta, self.E_last = th_next, Ev
+        self.k += 1
+        return E, sq
+
+    def iterate(self, iterations: int, callback=None):
+        """Run ``iterations`` iterations; ``(e0, history)`` as :meth:`AdamCore.iterate` (here
+        the energy of iteration k is computed by step k itself, for the restart test)."""
+        dr = self.dr
+        t0 = time.perf_counter()
+        E, sq = self.final_energy()
+        e0 = float(E[0])
+        self.init_state()
+        self.E_last = e0
+        hist = []
+        for it in range(1, iterations + 1):
+            E, sq = self.step()
+            dr.sync_thread()
+            t1 = time.perf_counter()
+            entry = {"iteration": it, "energy": float(E[0]),
+                     "psnr_db": self._psnr(None if sq is None else float(sq[0])), "seconds": t1 - t0}
+            hist.append(entry)
+            if callback is not None:
+                callback(entry)
+            t0 = t1
+        return e0, hist
+
+
+def run_apg(prob: Problem, *, backend=None, callback=None, history_psnr=True,
+            options: CoreOptions | None = None) -> FactorizeResult:
+    """Factorize ``prob`` with accelerated projected gradient on Dr.Jit AD (:class:`APGCore`)."""
+    options = check_options(options, "apg-ad")
+    for name in ("adam_lr", "adam_beta1", "adam_beta2", "adam_eps"):
+        if getattr(options, name) != getattr(DEFAULT_OPTIONS, name):
+            raise ValueError(f"option {name}={getattr(options, name)!r} does not apply to method 'apg-ad' "
+                             "(it is a parameter of 'adam-ad')")
+    core = APGCore(prob, backend, history_psnr=history_psnr, options=options)
+    core.upload_layers(np.maximum(prob.front0, FLOOR), np.maximum(prob.rear0, FLOOR))
+    e0, hist = core.iterate(prob.iterations, callback)
+    front, rear = core.download_layers()
+    return FactorizeResult(masks=_masks(prob, front, rear, "apg-ad"), history=hist, initial_energy=e0,
+                           method="apg-ad", backend=core.backend,
                            unclamped=None if prob.clamp else (front, rear))
