@@ -189,3 +189,118 @@ def test_cuda_matches_llvm(tiny):
     a = factorize(views, eyes, display, **kw)
     b = factorize(views, eyes, display, backend="cuda", **kw)
     np.testing.assert_allclose(a.masks.front, b.masks.front, atol=1e-4)
+
+
+# --------------------------------------------------------------------------- "apg-ad"
+def _scipy_diag(op, F, G, gain):
+    """Jacobi majoriser D_F,t = Σ_i A_F[i]ᵀ(W g² G_t(x_G) Σ_t' G_t'(x_G) / T²) and D_G, float64."""
+    T = F.shape[0]
+    N, H, W = op.N, op.H, op.W
+    Fb = np.moveaxis(F, 0, 2).reshape(H * W, T * 3).astype(np.float64)
+    Gb = np.moveaxis(G, 0, 2).reshape(H * W, T * 3).astype(np.float64)
+    g = np.broadcast_to(np.asarray(gain, np.float64), (N, H, W, 3)).reshape(N, H * W, 1, 3)
+    Wm = op.mask.reshape(N, H * W, 1, 1).astype(np.float64)
+    dF, dG = np.zeros((H * W, T, 3)), np.zeros((H * W, T, 3))
+    for i in range(N):
+        fs = (op.A_F[i] @ Fb).reshape(H * W, T, 3)
+        gs = (op.A_G[i] @ Gb).reshape(H * W, T, 3)
+        dF += (op.A_F[i].T @ (Wm[i] * g[i] ** 2 * gs * gs.sum(1, keepdims=True) / T ** 2).reshape(H * W, -1)).reshape(H * W, T, 3)
+        dG += (op.A_G[i].T @ (Wm[i] * g[i] ** 2 * fs * fs.sum(1, keepdims=True) / T ** 2).reshape(H * W, -1)).reshape(H * W, T, 3)
+    unb = lambda B: np.moveaxis(B.reshape(H, W, T, 3), 2, 0)
+    return unb(dF), unb(dG)
+
+
+def _numpy_apg(op, F, G, views, beta, gain, steps, tau):
+    """The documented apg-ad iteration in float64 numpy with the scipy gradient and majoriser."""
+    from lfsim.factorization.adam import FLOOR
+    proj = lambda X: np.clip(X, FLOOR, 1.0)
+    x = [proj(F.astype(np.float64)), proj(G.astype(np.float64))]
+    prev, th = list(x), 1.0
+    E_last = _scipy_energy_grad(op, x[0], x[1], views, beta, gain)[0]
+    energies = [E_last]
+    for _ in range(steps):
+        thn = (1 + np.sqrt(1 + 4 * th * th)) / 2
+        y = [proj(x[j] + (th - 1) / thn * (x[j] - prev[j])) for j in range(2)]
+        _, gF, gG = _scipy_energy_grad(op, y[0], y[1], views, beta, gain)
+        dF, dG = _scipy_diag(op, y[0], y[1], gain)
+        # texels no constrained ray reaches have g = D = 0 and keep their value
+        new = [proj(y[0] - tau * gF / (dF + 1e-20)), proj(y[1] - tau * gG / (dG + 1e-20))]
+        E = _scipy_energy_grad(op, new[0], new[1], views, beta, gain)[0]
+        if E > E_last:
+            thn = 1.0
+        prev, x, th, E_last = x, new, thn, E
+        energies.append(E)
+    return x[0], x[1], energies
+
+
+def test_apg_diag_matches_scipy(tiny):
+    from lfsim.factorization.adam import APGCore
+    display, eyes = tiny
+    views, beta, gain, F, G = _case(display, eyes, 2, 6)
+    prob = prepare(views, eyes, display, rank=2, beta=beta, iterations=0, ray_gain=gain)
+    core = APGCore(prob)
+    core.upload_layers(F, G)
+    dF, dG = core.diag(core.Fb, core.Gb)
+    core.dr.eval(dF, dG)
+    core.Fb, core.Gb = dF, dG
+    got = core.download_layers()
+    ref = _scipy_diag(ReferenceOperator(eyes, display, prob.mask), F, G, gain)
+    for a, b in zip(got, ref):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6 * np.abs(b).max())
+
+
+def test_apg_steps_match_numpy(tiny):
+    """Four apg-ad iterations (momentum from the second on) = the numpy transcription."""
+    from lfsim.factorization.adam import APG_STEP
+    display, eyes = tiny
+    views, beta, gain, F, G = _case(display, eyes, 2, 7)
+    prob = prepare(views, eyes, display, rank=2, beta=beta, iterations=0, ray_gain=gain)
+    op = ReferenceOperator(eyes, display, prob.mask)
+    res = factorize(views, eyes, display, rank=2, beta=beta, iterations=4, method="apg-ad", init=(F, G),
+                    ray_gain=gain)
+    F4, G4, energies = _numpy_apg(op, F, G, views, beta, gain, 4, APG_STEP)
+    np.testing.assert_allclose(res.masks.front, F4, atol=1e-4)
+    np.testing.assert_allclose(res.masks.rear, G4, atol=1e-4)
+    assert [h["energy"] for h in res.history] == pytest.approx(energies[1:], rel=1e-4)
+    assert np.abs(res.masks.front - F).max() > 0.01
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_apg_energy_non_increasing(small_display, seed):
+    """Random cases, 50 iterations: energy non-increasing (to float32 rounding), all finite."""
+    rng = np.random.default_rng(seed)
+    H, W = small_display.shape
+    eyes = lfsim.eyes_from_head([rng.uniform(-0.05, 0.05), rng.uniform(-0.03, 0.03), rng.uniform(0.6, 0.9)])
+    views = rng.uniform(0.0, 1.0, (2, H, W, 3)).astype(np.float32)
+    res = factorize(views, eyes, small_display, rank=3, beta=0.3, iterations=50, method="apg-ad", seed=seed)
+    E = np.array([res.initial_energy] + [h["energy"] for h in res.history])
+    assert np.all(np.isfinite(E))
+    assert np.all(np.diff(E) <= 1e-5 * E[:-1])
+    assert E[-1] < 0.5 * E[0]
+    assert np.all(np.isfinite(res.masks.front)) and np.all(np.isfinite(res.masks.rear))
+
+
+def test_apg_zero_start_and_known_optimum(small_display, two_eyes, tiny):
+    views = planes_views(two_eyes, small_display, seed=3)
+    z = np.zeros((4,) + small_display.shape + (3,), np.float32)
+    ad = factorize(views, two_eyes, small_display, rank=4, beta=0.2, iterations=40, method="apg-ad", init=(z, z))
+    assert ad.history[-1]["psnr_db"] > 30.0
+    display, eyes = tiny
+    rng = np.random.default_rng(5)
+    H, W = display.shape
+    F = rng.uniform(0.3, 0.9, (2, H, W, 3))
+    G = rng.uniform(0.3, 0.9, (2, H, W, 3))
+    target = ReferenceOperator(eyes, display).forward(F, G).astype(np.float32)
+    res = factorize(target, eyes, display, rank=2, beta=1.0, iterations=300, method="apg-ad", seed=1)
+    assert res.history[-1]["psnr_db"] > 45.0
+
+
+def test_apg_rejects_adam_options(tiny):
+    display, eyes = tiny
+    views, *_ = _case(display, eyes, 2, 0)
+    with pytest.raises(ValueError, match="option adam_lr=0.5 does not apply to method 'apg-ad'"):
+        factorize(views, eyes, display, rank=2, beta=0.2, iterations=1, method="apg-ad",
+                  options=CoreOptions(adam_lr=0.5))
+    with pytest.raises(ValueError, match="option freeze=False does not apply to method 'apg-ad'"):
+        factorize(views, eyes, display, rank=2, beta=0.2, iterations=1, method="apg-ad",
+                  options=CoreOptions(freeze=False))
