@@ -304,3 +304,19 @@ def test_apg_rejects_adam_options(tiny):
     with pytest.raises(ValueError, match="option freeze=False does not apply to method 'apg-ad'"):
         factorize(views, eyes, display, rank=2, beta=0.2, iterations=1, method="apg-ad",
                   options=CoreOptions(freeze=False))
+
+
+def test_apg_restart_drops_momentum(tiny):
+    """A step whose energy exceeds the last one resets θ to 1 (O'Donoghue & Candès restart)."""
+    from lfsim.factorization.adam import APGCore
+    display, eyes = tiny
+    views, beta, gain, F, G = _case(display, eyes, 2, 8)
+    core = APGCore(prepare(views, eyes, display, rank=2, beta=beta, iterations=0, ray_gain=gain))
+    core.upload_layers(F, G)
+    core.init_state()
+    core.theta, core.E_last = 3.0, float("inf")
+    core.step()
+    assert core.theta > 3.0 and core.restarts == 0                 # energy fell: momentum grows
+    core.E_last = 0.0                                              # any energy is an increase
+    core.step()
+    assert core.theta == 1.0 and core.restarts == 1
