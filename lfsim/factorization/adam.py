@@ -320,12 +320,11 @@ class APGCore(AdamCore):
     gradient of a linear functional, one more reverse pass. Parameters as :class:`AdamCore`.
     """
 
-    def diag(self, Fb, Gb):
-        """``(D_F, D_G)`` at packed layers ``Fb``, ``Gb`` (lazy; one forward + reverse pass)."""
+    def _diag_functional(self, Fb, Gb):
+        """The scalar ``S`` (lazy) whose gradient in ``(Fb, Gb)`` is ``(D_F, D_G)``: for each
+        layer, the other layer's samples detached, ``Σ W g² Σ_c (Σ_t X_t O_t)(Σ_t' O_t') / T²``."""
         dr, T = self.dr, self.T
         idx, tx, ty, n = self._ray_coords()
-        Fb, Gb = dr.detach(Fb), dr.detach(Gb)
-        dr.enable_grad(Fb, Gb)
         fs = self._sample(Fb, "F", tx, ty, n)
         gs = self._sample(Gb, "G", tx, ty, n)
         S = None
@@ -337,7 +336,14 @@ class APGCore(AdamCore):
             g2 = 1.0 if self.gain is None else self.gain[c] * self.gain[c]
             term = g2 * (af * sg + ag * sf)
             S = term if S is None else S + term
-        dr.backward(dr.sum(self.w * S) * (1.0 / (T * T)))
+        return dr.sum(self.w * S) * (1.0 / (T * T))
+
+    def diag(self, Fb, Gb):
+        """``(D_F, D_G)`` at packed layers ``Fb``, ``Gb`` (lazy; one forward + reverse pass)."""
+        dr = self.dr
+        Fb, Gb = dr.detach(Fb), dr.detach(Gb)
+        dr.enable_grad(Fb, Gb)
+        dr.backward(self._diag_functional(Fb, Gb))
         return dr.grad(Fb), dr.grad(Gb)
 
     def init_state(self) -> None:
@@ -358,9 +364,11 @@ class APGCore(AdamCore):
         x = (self.Fb, self.Gb)
         yF, yG = (dr.detach(proj(x[j] + mom * (x[j] - self.prev[j]))) for j in range(2))
         dr.eval(yF, yG)
-        dF, dG = self.diag(yF, yG)
-        dr.enable_grad(yF, yG)
-        dr.backward(dr.sum(self.ray_terms(yF, yG)) * 0.5)
+        # ∇E and D in one reverse pass: D's functional on its own AD copies of y
+        dF_, dG_ = dr.detach(yF), dr.detach(yG)
+        dr.enable_grad(yF, yG, dF_, dG_)
+        dr.backward(dr.sum(self.ray_terms(yF, yG)) * 0.5 + self._diag_functional(dF_, dG_))
+        dF, dG = dr.grad(dF_), dr.grad(dG_)
         new = [proj(dr.detach(Y) - tau * dr.grad(Y) / (D + 1e-20)) for Y, D in ((yF, dF), (yG, dG))]
         dr.eval(new)
         E, sq = self._reduce(self.ray_terms(new[0], new[1]))
