@@ -32,6 +32,7 @@ from ._common import (INIT_OPTIONS, INIT_RANGE, RANK1_ITERATIONS, FactorizeResul
 from . import exact as _exact
 from . import paper_shader as _paper_shader
 from . import mm as _mm
+from . import adam as _adam
 from .compare import compare_methods
 from .exact import Factorizer, RayOperator
 from .options import DEFAULT_OPTIONS, CoreOptions, check_method_options, resolve_options
@@ -45,6 +46,8 @@ METHODS = {
     "exact": _exact.run,
     "paper-shader": _paper_shader.run,
     "mm-jacobi": _mm.run,
+    "adam-ad": _adam.run,
+    "apg-ad": _adam.run_apg,
 }
 
 
