@@ -197,7 +197,8 @@ def _viewer_compensation(case: dict, model: str, eyes, display):
     from ..stack import StackParams
     from ..stack.compensation import model_ray_gain
 
-    return model_ray_gain(display, eyes, model=model), StackParams(calibration="tracked")
+    params = StackParams(calibration="tracked")          # the gain of the calibration the panels use
+    return model_ray_gain(display, eyes, model=model, params=params), params
 
 
 def score(perceived, target, eyes, display, beta: float) -> list[float]:

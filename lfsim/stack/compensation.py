@@ -37,7 +37,24 @@ def model_ray_gain(display: Display, eyes, *, params=None, model: str = "tn") ->
     """Per-ray white transmission of the simulated stack, ``(N, H, W, 3)`` float32 (1 on-axis).
 
     Pass it as ``ray_gain=`` to :func:`lfsim.factorize` so the factorization fits
-    ``gain · R`` to ``β L``.
+    ``gain · R`` to ``β L``. It is the all-white masks (value 1 on both layers) simulated
+    through ``params`` — **the same** :class:`StackParams` the panels are then simulated with,
+    calibration included: the white a calibration drives is its brightest level *along its own
+    calibration direction* (on-axis: the on-axis brightest level; ``"tracked"``: each tile's
+    brightest level toward the head), so a gain from one calibration is wrong for panels driven
+    with another (blue ≈ 5 % bright off-axis with an on-axis gain and tracked panels,
+    issue 11). It is therefore not :func:`stack_white` (both layers at full drive) in red and
+    blue off-axis, where the calibrated white is another level; docs/physics.md §5.
+
+    Parameters
+    ----------
+    display : Display
+    eyes : (N, 3) float
+        Eye positions, metres.
+    params : StackParams, optional
+        The stack and calibration the panels use (default: ``StackParams()``, on-axis).
+    model : str
+        A polarized rung (``tn``, ``prototype``).
     """
     ones = np.ones((1,) + display.shape + (3,), dtype=np.float32)
     return simulate((ones, ones), eyes, display, model=model, params=params)
@@ -67,8 +84,9 @@ def compensation_study(targets, eyes, display: Display, *, beta0: float = 0.125,
     }
     base = StackParams() if params is None else params
     tracked = replace(base, calibration="tracked")
-    variants["model-tracked-calibration"] = {"beta": beta0, "ray_gain": variants["model-ray-gain"]["ray_gain"],
-                                             "_params": tracked}
+    # the gain of the panels' own (tracked) calibration, not the on-axis one (issue 11)
+    variants["model-tracked-calibration"] = {"beta": beta0, "_params": tracked,
+                                             "ray_gain": model_ray_gain(display, eyes, params=tracked, model=model)}
     out = {"a_deg": a, "b_deg": b, "beta0": beta0, "rank": rank, "iterations": iterations, "variants": {}}
     for name, kw in variants.items():
         kw = dict(kw)

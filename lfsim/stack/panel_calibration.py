@@ -26,7 +26,7 @@ from .panel import LCDStack, StackTables, dot4, stack_tables
 from .sampling import tile_directions
 
 __all__ = ["drive_calibration", "layer_response", "eye_directions", "calibration_residual", "on_axis_responses",
-           "drive_levels", "level_luts", "calibration_luts", "invert_levels", "tracked_levels"]
+           "drive_levels", "level_luts", "calibration_luts", "invert_levels", "tracked_levels", "monotone_branch"]
 
 _LAYERS = ("rear", "front")
 
@@ -123,15 +123,48 @@ def calibration_residual(stack: LCDStack | None, directions, *, layer: str = "re
 
 
 # --------------------------------------------------------------------------- the model ladder's drive mapping
+def monotone_branch(t):
+    """The calibratable branch of responses ``t`` (..., K): monotone from the darkest level up.
+
+    Off-axis a TN cell's darkest reachable level is often not its black drive (dark-end grey
+    inversion: at 30–45° the fully driven cell passes more light than a cell driven a little
+    less, :mod:`lfsim.stack.tn_cell`). A calibration must start at the level of minimum
+    transmission ``start = argmin t`` (the *envelope start*): mask value 0 maps to it, and above
+    it the response is replaced by its running maximum (monotone envelope).
+
+    Parameters
+    ----------
+    t : (..., K) float
+        Transmittance (any scale) at the K drive levels.
+
+    Returns
+    -------
+    env : (..., K) float64
+        ``max_{start ≤ j ≤ k} t_j`` for ``k ≥ start``; ``t_start`` for ``k < start``
+        (non-decreasing, same scale as ``t``; the levels below ``start`` are never chosen by
+        :func:`level_luts` or :func:`invert_levels`).
+    start : (...) int64
+        The envelope start (level of minimum transmission).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    start = np.argmin(t, axis=-1)
+    k = np.arange(t.shape[-1])
+    above = k >= start[..., None]
+    tmin = np.take_along_axis(t, start[..., None], axis=-1)
+    env = np.maximum(np.maximum.accumulate(np.where(above, t, -np.inf), axis=-1), tmin)
+    return env, start
+
+
 def on_axis_responses(tab: StackTables, bit_depth: int = 8) -> dict:
     """On-axis responses at the panel's integer levels, per layer and channel.
 
     Returns ``{"rear": (3, K), "front": (3, K), "white": (3,)}``: relative transmittances
-    (monotone envelopes normalised to their maximum; on-axis the TN response is monotone except
-    where the cell's first transmission maximum lies above the white voltage, as for blue in a
-    first-minimum cell), ``K = 2^bit_depth``, and the absolute on-axis white-white intensity of
-    the stack (both layers at their brightest level). The front layer's response is taken with
-    the rear layer at its brightest level.
+    (:func:`monotone_branch` normalised to their maximum: flat below the darkest level, which
+    :func:`level_luts` never picks; on-axis the TN response is monotone except where the cell's
+    first transmission maximum lies above the white voltage, as for blue in a first-minimum
+    cell), ``K = 2^bit_depth``, and the absolute on-axis white-white intensity of the stack
+    (both layers at their brightest level). The front layer's response is taken with the rear
+    layer at its brightest level.
     """
     K = 2 ** int(bit_depth)
     c = tab.center
@@ -145,7 +178,7 @@ def on_axis_responses(tab: StackTables, bit_depth: int = 8) -> dict:
         tf = dot4(front, rw)
         out["white"][ch] = tf.max()
         for name, t in (("rear", tr), ("front", tf)):
-            env = np.maximum.accumulate(t)
+            env, _ = monotone_branch(t)
             out[name][ch] = env / env[-1]
     return out
 
@@ -167,12 +200,22 @@ def drive_levels(masks, response) -> np.ndarray:
 
 def level_luts(response) -> np.ndarray:
     """``(3, 65536)`` int64: drive level for the mask value ``q / 65535`` per channel
-    (``response``: (3, K) monotone relative responses, K = 2^bits)."""
+    (``response``: (3, K) monotone relative responses, K = 2^bits).
+
+    A response that is flat from level 0 (:func:`monotone_branch`: the levels below the darkest
+    one) is inverted from the last level of that plateau, so no level darker than the envelope
+    start is ever used.
+    """
     K = response.shape[1]
     bits = int(round(math.log2(K)))
     grid = np.linspace(0.0, 1.0, 65536)
-    return np.stack([DriveCalibration(response[ch], bits, "on-axis").drive_levels(grid).astype(np.int64)
-                     for ch in range(3)])
+    out = []
+    for ch in range(3):
+        r = np.asarray(response[ch], dtype=np.float64)
+        start = int(np.count_nonzero(r == r[0])) - 1 if np.all(np.diff(r) >= 0) else 0
+        lv = DriveCalibration(r, bits, "on-axis").drive_levels(grid).astype(np.int64)
+        out.append(np.maximum(lv, start))
+    return np.stack(out)
 
 
 def calibration_luts(curves0) -> dict:
@@ -211,7 +254,10 @@ def tracked_levels(tab: StackTables, front, rear, display, point, tile_px: int, 
     """Drive levels ``(lf, lg)`` (int64, masks' shape) of the ``"tracked"`` calibration.
 
     Each screen tile (``tile_px``) inverts its response toward ``point`` (metres), normalised to
-    that direction's own white. ``invert``: :func:`invert_levels` (default) or its Dr.Jit twin
+    that direction's own white, on its monotone branch above its darkest reachable level
+    (:func:`monotone_branch`: mask 0 drives the level of minimum transmission, never a darker
+    one; the levels below it enter the search array as ``2j − 1``, below every mask value of
+    tile ``j``, so neither inverter can pick them). ``invert``: :func:`invert_levels` (default) or its Dr.Jit twin
     (:func:`lfsim.stack.jit.inverter`, same result).
     """
     invert = invert_levels if invert is None else invert
@@ -232,8 +278,9 @@ def tracked_levels(tab: StackTables, front, rear, display, point, tile_px: int, 
         rw = rw[np.arange(n), best].astype(np.float64)
         tf = np.einsum("nkc,nc->nk", rf, rw)
         for t_resp, masks, tid, out in ((tg, rear, tid_g, lg), (tf, front, tid_f, lf)):
-            env = np.maximum.accumulate(t_resp, axis=1)
+            env, start = monotone_branch(t_resp)
             env = env / env[:, -1:]
+            env[np.arange(env.shape[1])[None, :] < start[:, None]] = -1.0
             flat = (env + base).ravel()
             out[..., ch] = invert(flat, masks[..., ch], tid, K)
     return lf, lg

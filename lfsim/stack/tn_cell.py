@@ -112,6 +112,17 @@ class TNCell:
         Finite-difference intervals (= optical slices).
     enabled : bool
         False: the cell is absent (identity Jones matrix).
+    inversion : {"below", "above"}
+        Panel orientation: the side (seen by a viewer below or above the panel, ``ky < 0`` or
+        ``> 0``) on which the greys invert at the dark end. ``"below"`` (default) is the monitor
+        convention: TN monitor panels are assembled with their rubbing directions chosen so that
+        the grey inversion lies below the screen, where a seated viewer rarely is (assumption:
+        common monitor practice; the viewing-angle asymmetry of TN cells and its dependence on
+        the mid-layer director is discussed in Yeh & Gu, *Optics of Liquid Crystal Displays*,
+        2nd ed., ch. 6, and Yang & Wu, *Fundamentals of Liquid Crystal Devices*, ch. 5 — the
+        section numbers are not verified here). ``"below"`` rotates the cell by 180° about its
+        normal (entrance azimuth ``rubbing_deg + 180°``, the pretilt reversed), which on-axis is
+        the same cell; ``"above"`` is ``rubbing_deg`` as given (lfsim's cell before issue 11).
 
     Defaults: a fast TN mixture of the ZLI-4792 class (K11 13.2, K22 6.5, K33 18.3 pN,
     ε∥ 8.3, ε⊥ 3.1), Δn = 0.100 at 550 nm, pretilt 3°; Yeh & Gu Table 8.x, Merck data sheets.
@@ -133,6 +144,7 @@ class TNCell:
     v_black: float = 5.0
     nodes: int = 40
     enabled: bool = True
+    inversion: str = "below"
 
     def __post_init__(self):
         def positive(name):
@@ -158,8 +170,17 @@ class TNCell:
             a, b = getattr(self, name)
             if not (a >= 1.0 and b >= 0.0):
                 raise ValueError(f"TNCell.{name} = {(a, b)!r}: need A >= 1 and B >= 0")
+        if self.inversion not in ("below", "above"):
+            raise ValueError(f"TNCell.inversion must be 'below' or 'above' (side of the dark-end grey inversion), "
+                             f"got {self.inversion!r}")
         if not math.isfinite(self.d_over_p):
             raise ValueError(f"TNCell.d_over_p must be finite, got {self.d_over_p!r}")
+
+    @property
+    def entrance_azimuth_deg(self) -> float:
+        """Director azimuth φ0 at the entrance substrate actually used, degrees:
+        ``rubbing_deg`` (+180° for ``inversion="below"``)."""
+        return self.rubbing_deg + (180.0 if self.inversion == "below" else 0.0)
 
     # ----------------------------------------------------------------- material
     def indices(self, wavelength_m):
@@ -258,7 +279,7 @@ class TNCell:
                            options={"maxiter": 5000, "gtol": 1e-8})
             x = res.x
             th = np.concatenate([[tp], x[: m - 1], [tp]])
-            ph = np.concatenate([[0.0], x[m - 1:], [phi_t]]) + math.radians(self.rubbing_deg)
+            ph = np.concatenate([[0.0], x[m - 1:], [phi_t]]) + math.radians(self.entrance_azimuth_deg)
             out[i] = DirectorProfile(zeta * self.thickness_m, th, ph, float(v[i]))
         return [out[i] for i in range(v.size)]
 
