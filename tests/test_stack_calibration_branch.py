@@ -1,0 +1,113 @@
+"""Dark-end grey inversion off-axis, the panel orientation, and the calibration's monotone branch.
+
+Physics (the expectation, independent of the calibration code): a TN cell at full drive is
+nearly homeotropic in its middle, so off-axis it acts like a positive C-plate between crossed
+polarizers and leaks light; a cell driven a little less keeps a residual tilt that partly
+cancels that leak toward one side, so off-axis the darkest state is an *intermediate* drive
+(dark-end grey inversion; Yeh & Gu, *Optics of Liquid Crystal Displays*, ch. 6; issue 11's
+independent Frank–Oseen model put it near 2.9 V at 44°). On-axis the fully driven cell is the
+darkest. The responses are computed directly with the extended-Jones cell model
+(:meth:`lfsim.stack.LCDStack.single_panel`, no tables). The calibration checks compare the
+chosen levels with each tile's minimum found here by a plain ``argmin`` over the tabulated
+curve, and a hand-built response for the look-up table.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import lfsim
+from lfsim.stack import LCDStack, SheetPolarizer, stack_tables
+from lfsim.stack.panel_calibration import level_luts, monotone_branch, tracked_levels
+from lfsim.stack.sampling import tile_directions
+from lfsim.stack.tn_cell import TNCell
+
+pytestmark = pytest.mark.usefixtures("stack_table_cache")
+
+CODES = np.linspace(0.0, 1.0, 41)
+
+
+def _stack(inversion="below", **kw):
+    cell = TNCell(inversion=inversion)
+    return LCDStack(rear_polarizer=SheetPolarizer(45.0, efficiency=0.999), rear_cell=cell,
+                    middle_polarizer=SheetPolarizer(135.0, efficiency=0.999), front_cell=cell,
+                    front_polarizer=SheetPolarizer(45.0, efficiency=0.999), **kw)
+
+
+@pytest.fixture(scope="module")
+def cut():
+    """Green single-panel transmittance ``(orientation, 41 codes, 7 directions)``: on-axis, and
+    ±30°, ±45° vertically (ky), 30° and 45° horizontally (kx)."""
+    s30, s45 = math.sin(math.radians(30.0)), math.sin(math.radians(45.0))
+    kx = [0.0, 0.0, 0.0, 0.0, 0.0, s30, s45]
+    ky = [0.0, s30, -s30, s45, -s45, 0.0, 0.0]
+    return {inv: _stack(inv, levels=9, grid=3).single_panel(CODES, kx, ky)[1] for inv in ("below", "above")}
+
+
+def test_dark_end_inversion_off_axis_is_modelled(cut):
+    t = cut["below"]                                       # default orientation
+    assert int(np.argmin(t[:, 0])) == 0                    # on-axis: full drive is the darkest
+    for d in (2, 4, 5, 6):                                 # 30°/45° below, 30°/45° horizontally
+        k = int(np.argmin(t[:, d]))
+        assert 0 < k < CODES.size - 1, d                   # the darkest level is an intermediate drive
+        assert t[0, d] > 2.0 * t[k, d], d                  # and much darker than the "black" drive
+    v = TNCell().voltage(CODES[int(np.argmin(t[:, 4]))])   # 45° below
+    assert 2.0 < v < 4.0, v                                # issue 11's independent model: ≈ 2.9 V at 44°
+
+
+def test_inversion_side_follows_the_orientation_parameter(cut):
+    np.testing.assert_allclose(cut["below"][:, 0], cut["above"][:, 0], rtol=1e-9)     # same cell on-axis
+    for inv, inverting, washing in (("below", (2, 4), (1, 3)), ("above", (1, 3), (2, 4))):
+        t = cut[inv]
+        for d in inverting:                                # vertical conoscope cut: minimum inside the range
+            assert np.argmin(t[:, d]) > 0 and t[0, d] > 4.0 * t[:, d].min(), (inv, d)
+        for d in washing:                                  # other side: washes out, black stays darkest
+            assert np.argmin(t[:, d]) == 0, (inv, d)
+    # the two orientations are point reflections of each other (the cell rotated by 180°)
+    np.testing.assert_allclose(cut["below"][:, [1, 2, 3, 4]], cut["above"][:, [2, 1, 4, 3]], rtol=1e-6,
+                               atol=1e-9)
+    with pytest.raises(ValueError, match="inversion"):
+        TNCell(inversion="left")
+
+
+def test_monotone_branch_and_lut_start_at_the_darkest_level():
+    t = np.array([0.30, 0.10, 0.05, 0.20, 0.15, 0.60, 0.80, 1.00])       # hand-made: min at level 2
+    env, start = monotone_branch(t)
+    assert start == 2
+    np.testing.assert_array_equal(env, [0.05, 0.05, 0.05, 0.20, 0.20, 0.60, 0.80, 1.00])
+    lut = level_luts(np.stack([env] * 3))                                 # (3, 65536)
+    assert lut.min() == 2 and lut[0, 0] == 2                              # mask 0 → the darkest level
+    assert lut[0, round(0.2 * 65535)] == 3 and lut[0, -1] == 7
+    assert lut[0, round(0.7 * 65535)] in (5, 6)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "llvm"])
+def test_tracked_calibration_never_uses_a_level_darker_than_its_envelope_start(rng, backend):
+    """Toward a head 30° right and 15° below, every tile's darkest level is an intermediate one;
+    the calibration maps mask 0 to it and never drives below it (before issue 11: level 0)."""
+    from lfsim.stack.jit import inverter
+
+    disp = lfsim.Display.prototype().crop(40, 24)
+    tab = stack_tables(LCDStack(levels=24, grid=21, max_angle_deg=60.0))
+    K, tile = 256, 4
+    point = np.array([0.35, -0.16, 0.6])
+    H, W = disp.shape
+    m = [rng.uniform(0.0, 1.0, (2, H, W, 3)).astype(np.float32) for _ in range(2)]
+    for a in m:
+        a[0, :6] = 0.0                                                    # black rows
+    lf, lg = tracked_levels(tab, m[0], m[1], disp, point, tile, K, invert=inverter(backend))
+    for levels, which, z in ((lg, "rear", disp.rear_z), (lf, "front", disp.front_z)):
+        tid, kx, ky = tile_directions(disp, point, z, tile)
+        for ch in range(3):
+            c = tab.tile_curves("rear", ch, kx, ky, K).astype(np.float64)
+            t = c[..., 0] + c[..., 1]                                     # rear layer's own response
+            if which == "front":                                          # front with the rear at its brightest
+                rw = c[np.arange(kx.size), np.argmax(t, axis=1)]
+                t = np.einsum("nkc,nc->nk", tab.tile_curves("front", ch, kx, ky, K).astype(np.float64), rw)
+            start = np.argmin(t, axis=1)[tid]                             # (H, W)
+            if ch == 1:
+                assert start.min() > 0, which                             # the inversion is there to avoid
+            lv = levels[..., ch]
+            assert np.all(lv >= start[None]), (which, ch)
+            np.testing.assert_array_equal(lv[0, :6], np.broadcast_to(start[:6], (6, W)))
