@@ -422,5 +422,7 @@ def test_tracked_inversion_drjit_equals_numpy(rng, params):
     ref = tracked_levels(tab, m[0], m[1], disp, point, 4, 256)
     got = tracked_levels(tab, m[0], m[1], disp, point, 4, 256, invert=inverter("llvm"))
     for a, b in zip(ref, got):
-        assert a.min() == 0 and a.max() > 200                     # the whole range is exercised
+        # the whole range is exercised: mask 0 drives each tile's darkest level (> 0 off-axis,
+        # dark-end inversion), mask 1 its white
+        assert a.min() < 128 and a.max() > 200
         np.testing.assert_array_equal(a, b)

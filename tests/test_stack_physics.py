@@ -18,7 +18,7 @@ def _sp(vec):
 def _uniform_twist(cell):
     """The zero-drive, zero-pretilt director written down directly (θ = 0, φ linear)."""
     z = np.linspace(0.0, cell.thickness_m, cell.nodes + 1)
-    phi = math.radians(cell.rubbing_deg) + math.radians(cell.twist_deg) * z / cell.thickness_m
+    phi = math.radians(cell.entrance_azimuth_deg) + math.radians(cell.twist_deg) * z / cell.thickness_m
     return [DirectorProfile(z, np.zeros_like(z), phi, 0.0)]
 
 
@@ -166,9 +166,12 @@ def test_freedericksz_threshold():
     assert math.degrees(above.mid_tilt) > 20.0
     hi = cell.director([5.0])[0]
     assert math.degrees(hi.mid_tilt) > 80.0
-    # the twist stays anchored and monotone
-    assert hi.twist[0] == pytest.approx(math.radians(45.0))
-    assert hi.twist[-1] == pytest.approx(math.radians(135.0))
+    # the twist stays anchored and monotone; default inversion="below": the cell rotated by 180°
+    assert hi.twist[0] == pytest.approx(math.radians(45.0 + 180.0))
+    assert hi.twist[-1] == pytest.approx(math.radians(135.0 + 180.0))
+    up = TNCell(pretilt_deg=0.2, nodes=40, inversion="above").director([5.0])[0]
+    assert up.twist[0] == pytest.approx(math.radians(45.0))
+    np.testing.assert_allclose(up.tilt, hi.tilt, atol=1e-9)          # the same profile, rotated
 
 
 def test_chiral_dopant_raises_threshold():

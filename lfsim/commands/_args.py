@@ -11,6 +11,10 @@ One spelling, one parse function, one error message per concept, for every subco
   :func:`add_beta_flags`, :func:`beta_from_args`;
 * metrics: ``--metrics JSON``, :func:`add_metrics_flag`, :func:`write_metrics` (±inf/NaN as
   ``"inf"``/``"-inf"``/``"nan"``, :func:`lfsim._files.json_safe`);
+* panel calibration: ``--calibration tracked|on-axis|raw`` and ``--calibration-point-cm X,Y,Z``
+  (how mask values become drive levels in the polarized stack rungs; the factorize side's
+  ``--ray-gain MODEL`` takes the same two), :func:`add_calibration_flags`,
+  :func:`stack_params_from_args`;
 * scene parameters: ``-D NAME=VALUE`` (as Mitsuba's ``mitsuba -D``; ``--set`` is the same
   option), :func:`parse_param`.
 
@@ -35,7 +39,9 @@ from .._files import check_outputs, same_file
 
 __all__ = ["check_outputs", "same_file", "ArgError", "parse_crop", "display_from_crop", "parse_point_cm",
            "add_beta_flags", "beta_from_args", "add_metrics_flag", "write_metrics", "parse_param",
-           "add_param_flag"]
+           "add_param_flag", "CALIBRATIONS", "add_calibration_flags", "stack_params_from_args"]
+
+CALIBRATIONS = ("on-axis", "tracked", "raw")
 
 
 class ArgError(argparse.ArgumentTypeError, ValueError):
@@ -194,3 +200,40 @@ def add_param_flag(parser) -> None:
                         help="set a scene <default> parameter, as mitsuba -D (repeatable), e.g. -D depth_offset_m=-0.3")
 
 
+
+
+def add_calibration_flags(parser, *, what: str = "the polarized rungs (tn, prototype)") -> None:
+    """Add ``--calibration on-axis|tracked|raw`` (dest ``calibration``, default None: on-axis) and
+    ``--calibration-point-cm X,Y,Z`` (dest ``calibration_point_m``, metres;
+    :class:`lfsim.stack.StackParams`)."""
+    parser.add_argument("--calibration", choices=CALIBRATIONS, default=None,
+                        help=f"drive calibration of {what}: on-axis (default; inverts each layer's on-axis "
+                             "response), tracked (each screen tile inverts its response toward the head, "
+                             "docs/physics.md) or raw (mask value = drive code)")
+    parser.add_argument("--calibration-point-cm", dest="calibration_point_m", type=parse_point_cm, default=None,
+                        metavar="X,Y,Z",
+                        help="with --calibration tracked: the head point it aims at, cm (default: the mean of the eyes)")
+
+
+def stack_params_from_args(args):
+    """:class:`lfsim.stack.StackParams` of :func:`add_calibration_flags` (None: all defaults).
+
+    Raises
+    ------
+    ArgError
+        ``--calibration-point-cm`` without ``--calibration tracked``, or a point with z <= 0.
+    """
+    cal = getattr(args, "calibration", None)
+    point = getattr(args, "calibration_point_m", None)
+    if point is not None:
+        if cal != "tracked":
+            raise ArgError(f"--calibration-point-cm: only the tracked calibration aims at a point; add "
+                           f"--calibration tracked (got --calibration {cal or 'on-axis (default)'})")
+        if not point[2] > 0:
+            raise ArgError(f"--calibration-point-cm: the head must be in front of the display (z > 0 cm), "
+                           f"got z = {100 * point[2]:g} cm")
+    if cal is None:
+        return None
+    from ..stack import StackParams
+
+    return StackParams(calibration=cal, calibration_point_m=None if point is None else tuple(point))

@@ -1,5 +1,6 @@
 """``lfsim simulate MASKS (--eye-cm X,Y,Z ... | --viewer-cm X,Y,Z | --camera-cm X,Y,Z) [--model RUNG]
-[--target VIEWS] --out PERCEIVED [--metrics JSON]``: masks → perceived views through the stack;
+[--calibration on-axis|tracked|raw [--calibration-point-cm X,Y,Z]] [--target VIEWS] --out PERCEIVED
+[--metrics JSON]``: masks → perceived views through the stack;
 ``lfsim simulate --replay RECORDING [--model RUNG] [--metrics JSON]``: re-simulate a recorded live
 session (:func:`lfsim.evaluation.replay.replay`) at the true eye positions and print its summary.
 
@@ -11,6 +12,11 @@ also scores them: PSNR per view of ``perceived/β`` against the targets over con
 views file holds one rung, so with ``--compare`` ``--out`` is optional and, if given, needs an
 explicit ``--model RUNG`` (the rung it holds). No output may be one of the inputs
 (:func:`lfsim.commands._args.check_outputs`, checked before any work).
+
+``--calibration`` picks how the polarized rungs turn mask values into drive levels
+(:class:`lfsim.stack.StackParams`; docs/physics.md §5). Masks factorized with ``lfsim factorize
+--ray-gain MODEL`` record the calibration their gain assumed; simulating them with another one
+warns (the gain would then be the white of another calibration, issue 11).
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ from __future__ import annotations
 import sys
 import time
 
-from ._args import add_metrics_flag, parse_point_cm, write_metrics
+from ._args import add_calibration_flags, add_metrics_flag, parse_point_cm, stack_params_from_args, write_metrics
 
 __all__ = ["add_parser", "run"]
 
@@ -46,6 +52,7 @@ def add_parser(subparsers):
     p.add_argument("--backend", choices=STACK_BACKENDS, default=None,
                    help="implementation of the polarized rungs: Dr.Jit CPU (llvm, default), GPU (cuda) "
                         "or the numpy reference")
+    add_calibration_flags(p)
     p.add_argument("--target", metavar="VIEWS", help="target views to score against (and their eyes)")
     p.add_argument("--out", "-o", metavar="PERCEIVED",
                    help="output views file (.exr) of the --model rung; required unless --replay or --compare")
@@ -73,6 +80,27 @@ def _eyes(args, targets_eyes):
     raise ValueError("give the eye positions (--eye-cm, --viewer-cm or --camera-cm) or --target VIEWS")
 
 
+def _check_gain_calibration(masks, args) -> None:
+    """Warn when the masks' ray gain (``lfsim factorize --ray-gain``) assumed another calibration."""
+    gain = (masks.extra or {}).get("ray_gain")
+    if not gain:
+        return
+    from .._console import warn
+    from ..stack.spec import get_rung
+
+    want = gain.get("calibration", "on-axis")
+    have = args.calibration or "on-axis"
+    if not get_rung(args.model).polarized:
+        warn(f"MASKS {args.masks} were factorized with the {gain.get('model')} rung's ray gain; --model "
+             f"{args.model} has no such white falloff")
+    elif want != have or gain.get("calibration_point_m") != (None if args.calibration_point_m is None
+                                                              else list(args.calibration_point_m)):
+        warn(f"MASKS {args.masks}: their ray gain assumed --calibration {want}"
+             f"{'' if gain.get('calibration_point_m') is None else ' at ' + str(gain['calibration_point_m']) + ' m'}, "
+             f"simulated with --calibration {have}: the gain is the white of another calibration "
+             f"(pass the same --calibration flags as lfsim factorize --ray-gain)")
+
+
 def _replay(args) -> int:
     import json
 
@@ -84,11 +112,12 @@ def _replay(args) -> int:
     if args.max_frames is not None and args.max_frames < 1:
         raise ValueError(f"--max-frames must be >= 1, got {args.max_frames}")
     sim = args.model or "ideal"
-    if sim != "ideal" and args.backend is not None:
+    params = stack_params_from_args(args)
+    if sim != "ideal" and (args.backend is not None or params is not None):
         from ..stack import simulate
 
-        def sim(m, e, d, _model=args.model, _be=args.backend):
-            return simulate(m, e, d, model=_model, backend=_be)
+        def sim(m, e, d, _model=args.model, _be=args.backend, _p=params):
+            return simulate(m, e, d, model=_model, backend=_be, params=_p)
         sim.__name__ = f"stack:{args.model}"
     rep = replay(args.replay, simulator=sim, max_frames=args.max_frames, out=args.metrics)
     summ = rep.summary()
@@ -108,6 +137,7 @@ def run(args) -> int:
 
     from ._args import check_outputs
 
+    params = stack_params_from_args(args)       # a bad calibration flag: one line, before any work
     if args.replay is not None:
         check_outputs({"RECORDING": args.replay}, {"--metrics": args.metrics})
         return _replay(args)
@@ -128,6 +158,7 @@ def run(args) -> int:
     if args.model is None:
         args.model = DEFAULT_RUNG
     masks = load_masks(args.masks)
+    _check_gain_calibration(masks, args)
     targets = t_eyes = None
     if args.target:
         targets, t_eyes, t_display = load_views(args.target)
@@ -142,14 +173,16 @@ def run(args) -> int:
     say(f"{args.model}: {eyes.shape[0]} view(s) of {masks.display.width}x{masks.display.height}, T={masks.rank}")
     t0 = time.perf_counter()
     views = simulate(masks, eyes, masks.display, model=args.model, progress=None if args.quiet else say,
-                     backend=args.backend or "llvm")
+                     backend=args.backend or "llvm", params=params)
     seconds = time.perf_counter() - t0
     if args.out is not None:
         save_views(args.out, np.maximum(views, 0.0), eyes, masks.display,
                    meta={"source": "lfsim simulate", "masks": str(args.masks), "model": args.model,
-                         "beta": masks.beta})
+                         "beta": masks.beta, "calibration": args.calibration or "on-axis"})
         say(f"wrote {args.out} ({seconds:.2f} s)")
     record = {"masks": str(args.masks), "out": None if args.out is None else str(args.out), "model": args.model, "views": eyes.shape[0], "beta": masks.beta,
+              "calibration": args.calibration or "on-axis",
+              "calibration_point_m": None if args.calibration_point_m is None else list(args.calibration_point_m),
               "seconds": seconds, "eyes_m": eyes.tolist(),
               "mean_perceived": float(views.mean())}
     if targets is not None:
@@ -167,7 +200,7 @@ def run(args) -> int:
         for i, v in enumerate(per):
             say(f"view {i}: PSNR {v:.2f} dB")
         if args.compare:
-            rep = rung_report(masks, eyes, masks.display, targets=targets, beta=masks.beta)
+            rep = rung_report(masks, eyes, masks.display, targets=targets, beta=masks.beta, params=params)
             record["rungs"] = rep["rungs"]
             for name, r in rep["rungs"].items():
                 say(f"rung {name:9s}: {np.mean(r['psnr_target_db']):6.2f} dB, {r['seconds']:.2f} s")
