@@ -111,3 +111,86 @@ def test_tracked_calibration_never_uses_a_level_darker_than_its_envelope_start(r
             lv = levels[..., ch]
             assert np.all(lv >= start[None]), (which, ch)
             np.testing.assert_array_equal(lv[0, :6], np.broadcast_to(start[:6], (6, W)))
+
+
+# ----------------------------------------------------------------------------- the command line
+@pytest.fixture
+def small_stack_params(monkeypatch):
+    """The CLI's StackParams with a coarse table (fast to build); everything else as given."""
+    import lfsim.stack as stack_pkg
+
+    real = stack_pkg.StackParams
+    small = LCDStack(levels=24, grid=21, max_angle_deg=60.0)
+    monkeypatch.setattr(stack_pkg, "StackParams", lambda **kw: real(stack=small, **kw))
+    return real, small
+
+
+@pytest.fixture
+def cli_files(tmp_path, rng):
+    disp = lfsim.Display.prototype().crop(64, 40)
+    eyes = lfsim.eyes_from_head([0.05, -0.02, 0.6])
+    H, W = disp.shape
+    masks = lfsim.Masks(front=rng.uniform(0, 1, (1, H, W, 3)).astype(np.float32),
+                        rear=rng.uniform(0, 1, (1, H, W, 3)).astype(np.float32), display=disp, eyes=eyes, beta=0.5)
+    views = np.clip(lfsim.reconstruct(masks, eyes, disp) / 0.5, 0, 1)
+    return (tmp_path, lfsim.save_masks(tmp_path / "m.exr", masks), lfsim.save_views(tmp_path / "v.exr", views, eyes, disp),
+            masks)
+
+
+def test_simulate_calibration_flags_reach_the_stack(cli_files, small_stack_params):
+    import json
+
+    from lfsim.cli import main
+    from lfsim.stack import simulate
+
+    real, small = small_stack_params
+    tmp, mpath, vpath, masks = cli_files
+    out, met = tmp / "seen.exr", tmp / "s.json"
+    assert main(["simulate", str(mpath), "--camera-cm", "20,-5,60", "--model", "tn", "--calibration", "tracked",
+                 "--calibration-point-cm", "20,-5,60", "--out", str(out), "--metrics", str(met), "-q"]) == 0
+    got = lfsim.load_views(out)[0]
+    eye = np.array([[0.2, -0.05, 0.6]])
+    want = simulate(masks, eye, masks.display, model="tn",
+                    params=real(stack=small, calibration="tracked", calibration_point_m=(0.2, -0.05, 0.6)))
+    np.testing.assert_allclose(got, np.maximum(want, 0), rtol=1e-5, atol=1e-6)
+    on_axis = simulate(masks, eye, masks.display, model="tn", params=real(stack=small))
+    assert np.abs(on_axis - want).mean() > 1e-3                       # the flag changed something
+    rec = json.loads(met.read_text())
+    assert rec["calibration"] == "tracked" and rec["calibration_point_m"] == pytest.approx([0.2, -0.05, 0.6])
+
+
+def test_factorize_ray_gain_records_its_calibration_and_simulate_checks_it(cli_files, small_stack_params, capsys):
+    from lfsim.cli import main
+
+    tmp, mpath, vpath, masks = cli_files
+    out = tmp / "f.exr"
+    assert main(["factorize", str(vpath), "-T", "1", "--beta", "0.5", "-k", "2", "--ray-gain", "tn",
+                 "--calibration", "tracked", "--out", str(out), "-q"]) == 0
+    m = lfsim.load_masks(out)
+    assert m.extra["ray_gain"] == {"model": "tn", "calibration": "tracked", "calibration_point_m": None}
+    capsys.readouterr()
+    sim = ["simulate", str(out), "--target", str(vpath), "--model", "tn", "--out", str(tmp / "x.exr"), "-q"]
+    assert main(sim + ["--calibration", "on-axis"]) == 0                 # another calibration: warned
+    assert "ray gain assumed --calibration tracked" in capsys.readouterr().err
+    assert main(sim + ["--calibration", "tracked"]) == 0                 # the same one: silent
+    assert "ray gain" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["simulate", "M", "--camera-cm", "0,0,60", "--calibration-point-cm", "0,0,60", "--out", "o.exr"],
+     "--calibration tracked"),
+    (["simulate", "M", "--camera-cm", "0,0,60", "--calibration", "tracked", "--calibration-point-cm", "0,0,-60",
+      "--out", "o.exr"], "z > 0"),
+    (["factorize", "V", "-T", "1", "--beta", "0.5", "-k", "1", "--calibration", "tracked", "--out", "o.exr"],
+     "--ray-gain"),
+    (["factorize", "V", "-T", "1", "--beta", "0.5", "-k", "1", "--ray-gain", "ideal", "--out", "o.exr"],
+     "polarized"),
+])
+def test_calibration_flags_reject_bad_input(cli_files, argv, message, capsys):
+    from lfsim.cli import main
+
+    tmp, mpath, vpath, _ = cli_files
+    argv = [str(mpath) if a == "M" else str(vpath) if a == "V" else str(tmp / a) if a == "o.exr" else a for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err

@@ -9,14 +9,22 @@ history, seconds per iteration, method and setup.
 is B in the paper's convention (``Σ_t F_t G_t ≈ β_paper·L``, so β = B / T). One of the two is
 required. ``--beta B --paper-beta`` (the old spelling of ``--beta-paper B``) still works, with a
 deprecation warning.
+
+Ray gain: ``--ray-gain MODEL`` (a polarized stack rung: ``tn``, ``prototype``) computes
+:func:`lfsim.stack.model_ray_gain` for the views' eyes and factorizes ``gain · R ≈ β L``
+(docs/physics.md §5), with the panel calibration of ``--calibration`` /
+``--calibration-point-cm`` — the same flags, and the same calibration, as ``lfsim simulate``
+must then use (the mask file records them; simulate warns on a mismatch).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
-from ._args import add_beta_flags, add_metrics_flag, beta_from_args, write_metrics
+from ._args import (add_beta_flags, add_calibration_flags, add_metrics_flag, beta_from_args, stack_params_from_args,
+                    write_metrics)
 
 __all__ = ["add_parser", "run"]
 
@@ -39,6 +47,11 @@ def add_parser(subparsers):
     add_metrics_flag(p, "PSNR per view, history and timings")
     p.add_argument("--backend", choices=("llvm", "cuda"), default="llvm",
                    help="Dr.Jit backend (default llvm: CPU)")
+    p.add_argument("--ray-gain", dest="ray_gain", metavar="MODEL", default=None,
+                   help="compensate the stack's white falloff: factorize gain*R with the per-ray white "
+                        "transmission of stack rung MODEL (tn or prototype) toward the views' eyes, computed "
+                        "with the --calibration the panels will use (docs/physics.md)")
+    add_calibration_flags(p, what="the panels, for --ray-gain")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     return p
 
@@ -58,6 +71,17 @@ def _check_args(args) -> None:
         warn("--beta B --paper-beta is deprecated; write --beta-paper B")
         args.beta, args.beta_paper, args.paper_beta = None, args.beta, False
     beta_from_args(args, args.rank)          # a bad β: one line, before any work
+    stack_params_from_args(args)             # a bad calibration flag too
+    if args.ray_gain is None and (args.calibration is not None or args.calibration_point_m is not None):
+        raise ValueError("--calibration / --calibration-point-cm choose the calibration of --ray-gain MODEL; "
+                         "give --ray-gain tn (or prototype), or drop them")
+    if args.ray_gain is not None:
+        from ..stack.spec import RUNG_REGISTRY
+
+        polarized = [n for n, r in RUNG_REGISTRY.items() if r.polarized]
+        if args.ray_gain not in polarized:
+            raise ValueError(f"--ray-gain: {args.ray_gain!r} is not a polarized stack rung; choose one of "
+                             f"{', '.join(polarized)}")
     # before any work: an output must not replace an input, and every output must be writable
     check_outputs({"VIEWS": args.views, "--init": args.init}, {"--out": args.out, "--metrics": args.metrics})
 
@@ -108,6 +132,16 @@ def run(args) -> int:
                                source=f"views {args.views}"):
         warn(msg)
 
+    gain = None
+    if args.ray_gain is not None:
+        from ..stack import model_ray_gain
+
+        params = stack_params_from_args(args)
+        gain = model_ray_gain(display, eyes, params=params, model=args.ray_gain)
+        if not args.quiet:
+            print(f"[factorize] ray gain of the {args.ray_gain} rung ({args.calibration or 'on-axis'} calibration): "
+                  f"mean {float(gain.mean()):.3f}, min {float(gain.min()):.3f}", file=sys.stderr, flush=True)
+
     bar = progress_bar(K, desc=f"factorize T={T} {args.method}", unit="it", disable=True if args.quiet else None)
 
     def progress(*cb_args):              # callback(record); callback(iteration, record) also works
@@ -125,7 +159,8 @@ def run(args) -> int:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="target views: ", category=LfsimWarning)
             result = factorize(views, eyes, display, rank=T, beta=beta, iterations=K, method=args.method,
-                               init=init, seed=args.seed, backend=args.backend, callback=progress)
+                               init=init, seed=args.seed, backend=args.backend, callback=progress,
+                               ray_gain=gain)
     except BaseException:
         bar.leave = False                # erase the bar: the error message stays one line
         raise
@@ -137,6 +172,10 @@ def run(args) -> int:
     masks.extra = {**masks.extra, "views_file": str(args.views), "seed": args.seed,
                    "init": None if init is None else str(args.init),
                    "beta_argument": beta_argument, "paper_beta": paper_given}
+    if args.ray_gain is not None:
+        masks.extra["ray_gain"] = {"model": args.ray_gain, "calibration": args.calibration or "on-axis",
+                                   "calibration_point_m": None if args.calibration_point_m is None
+                                   else list(args.calibration_point_m)}
     save_masks(args.out, masks)
 
     history = [dict(r) for r in result.history]
@@ -155,6 +194,7 @@ def run(args) -> int:
             "rank": T, "iterations": K, "seed": args.seed,
             "init": None if init is None else str(args.init),
             "beta_argument": beta_argument, "paper_beta": paper_given,
+            "ray_gain": masks.extra.get("ray_gain"),
             **ev,
             "initial_energy": getattr(result, "initial_energy", None),
             "energy": [r.get("energy") for r in history],
