@@ -4,7 +4,7 @@ Physics (the expectation, independent of the calibration code): a TN cell at ful
 nearly homeotropic in its middle, so off-axis it acts like a positive C-plate between crossed
 polarizers and leaks light; a cell driven a little less keeps a residual tilt that partly
 cancels that leak toward one side, so off-axis the darkest state is an *intermediate* drive
-(dark-end grey inversion; Yeh & Gu, *Optics of Liquid Crystal Displays*, ch. 6; issue 11's
+(dark-end grey inversion; Yeh & Gu, *Optics of Liquid Crystal Displays*, ch. 8; issue 11's
 independent Frank–Oseen model put it near 2.9 V at 44°). On-axis the fully driven cell is the
 darkest. The responses are computed directly with the extended-Jones cell model
 (:meth:`lfsim.stack.LCDStack.single_panel`, no tables). The calibration checks compare the

@@ -119,7 +119,7 @@ class TNCell:
         the grey inversion lies below the screen, where a seated viewer rarely is (assumption:
         common monitor practice; the viewing-angle asymmetry of TN cells and its dependence on
         the mid-layer director is discussed in Yeh & Gu, *Optics of Liquid Crystal Displays*,
-        2nd ed., ch. 6, and Yang & Wu, *Fundamentals of Liquid Crystal Devices*, ch. 5 — the
+        2nd ed. (2010), ch. 8 (TN cells), and Yang & Wu, *Fundamentals of Liquid Crystal Devices* — the
         section numbers are not verified here). ``"below"`` rotates the cell by 180° about its
         normal (entrance azimuth ``rubbing_deg + 180°``, the pretilt reversed), which on-axis is
         the same cell; ``"above"`` is ``rubbing_deg`` as given (lfsim's cell before issue 11).
