@@ -80,8 +80,10 @@ def test_tracked_calibration_case_matches_the_compensated_pipeline(stack_table_c
     d = lfsim.Display.prototype().crop(48, 32)
     eyes = viewer_eyes({"head_cm": head})
     L = planes_views(eyes, d, [-0.03, 0.0, 0.02], seed=1)
-    r = factorize(L, eyes, d, rank=2, beta=0.25, iterations=8, seed=0, ray_gain=model_ray_gain(d, eyes, model="tn"))
-    P = simulate(r.masks, eyes, d, model="tn", params=StackParams(calibration="tracked"))
+    tracked = StackParams(calibration="tracked")         # the gain of the panels' own calibration (issue 11)
+    r = factorize(L, eyes, d, rank=2, beta=0.25, iterations=8, seed=0,
+                  ray_gain=model_ray_gain(d, eyes, model="tn", params=tracked))
+    P = simulate(r.masks, eyes, d, model="tn", params=tracked)
     want = psnr_per_view(P, L, beta=0.25, weights=lfsim.tracked_weights(eyes, d))
     np.testing.assert_allclose(x["psnr_views_db"], want, rtol=0, atol=1e-4)
     assert x["psnr_db"] > on["psnr_db"] + 3.0
