@@ -73,7 +73,10 @@ def test_tracked_case_gain_is_the_gain_of_the_panels_calibration(monkeypatch):
     import lfsim.stack as stack_pkg
     from lfsim.evaluation.cases import _viewer_compensation
 
-    monkeypatch.setattr(stack_pkg, "StackParams", lambda **kw: _small_params(**kw))   # a fast table
+    import lfsim.stack.ladder as ladder
+
+    monkeypatch.setattr(stack_pkg, "StackParams", lambda **kw: _small_params(**kw))   # a fast table,
+    monkeypatch.setattr(ladder, "StackParams", lambda **kw: _small_params(**kw))      # also for params=None
     disp = lfsim.Display.prototype().crop(16, 8)
     eyes = lfsim.eyes_from_head([0.35, -0.1, 0.6])
     gain, params = _viewer_compensation({"stack": {"model": "tn", "calibration": "tracked"}, "mode": "tracked"},
