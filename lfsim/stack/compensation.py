@@ -10,7 +10,7 @@ Model-based forms (beyond the paper): the factorization models ``R' = gain · R`
 per-ray, per-channel white transmission of the simulated stack as ``gain``
 (:func:`model_ray_gain`, passed as ``ray_gain=`` to :func:`lfsim.factorize`), so it needs no
 fitted constants and captures the vertical asymmetry the Gaussian cannot. A white gain cannot
-undo the TN's change of *grey-scale shape* off-axis (greys wash out below, invert above), so the
+undo the TN's change of *grey-scale shape* off-axis (greys invert below, wash out above), so the
 second model-based form also drives the panel with a calibration aimed at the tracked head
 (``StackParams(calibration="tracked")``: each screen tile inverts its response toward the head),
 which leaves only the white falloff, which ``ray_gain`` then compensates.
