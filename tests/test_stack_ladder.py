@@ -224,8 +224,8 @@ def test_drive_calibration_inverts_on_axis_response(params):
 
 
 def test_drive_calibration_off_axis_reports_inversion(params):
-    up = [[0.0, math.sin(math.radians(30.0))]]
-    cal = drive_calibration(params.stack, directions=up)
+    below = [[0.0, -math.sin(math.radians(30.0))]]       # the inverting side (TNCell.inversion="below")
+    cal = drive_calibration(params.stack, directions=below)
     assert "monotone envelope" in cal.name
     assert np.all(np.diff(cal.response) >= 0)
 
