@@ -103,6 +103,7 @@ def test_tracked_calibration_case_beats_on_axis_and_uses_the_ray_gain(stack_tabl
     # one gain, for the case's window and its two eyes (IPD apart, eye line ⟂ line of sight, tn model)
     (shape, eyes, kw), = calls
     assert shape == (32, 48) and kw.get("model") == "tn" and eyes.shape == (2, 3)
+    assert kw["params"].calibration == "tracked"        # the gain of the panels' own calibration (issue 11)
     np.testing.assert_allclose(eyes.mean(axis=0), np.asarray(head) / 100, atol=tol.exact64)
     e = eyes[1] - eyes[0]
     assert np.linalg.norm(e) == pytest.approx(0.065) and np.dot(e, np.asarray(head) / 100) == pytest.approx(0, abs=tol.exact64)
