@@ -33,6 +33,7 @@ import numpy as np
 
 from .._files import cache_root
 from .jones import check_directions, smooth_basis_rotation
+from .film import WVFilm
 from .polarizer import SheetPolarizer
 from .tn_cell import TNCell
 
@@ -74,6 +75,11 @@ class LCDStack:
     max_angle_deg : float
         The grid covers air direction cosines ``|kx|, |ky| ≤ sin(max_angle_deg)``; rays beyond
         are looked up at the grid edge.
+    rear_film, front_film : WVFilm
+        Wide-view compensation film pair (one film each side) of the rear / front cell
+        (:mod:`lfsim.stack.film`). Prototype default: the intact rear panel keeps its films,
+        the front cell lost them with its polarizers (paper §4.1), so ``front_film`` is disabled.
+        A film is part of its panel: it is applied only where its cell is enabled.
     """
 
     rear_polarizer: SheetPolarizer = field(default_factory=lambda: SheetPolarizer(45.0))
@@ -85,6 +91,8 @@ class LCDStack:
     levels: int = 64
     grid: int = 41
     max_angle_deg: float = 80.0
+    rear_film: WVFilm = field(default_factory=WVFilm)
+    front_film: WVFilm = field(default_factory=lambda: WVFilm(enabled=False))
 
     def __post_init__(self):
         if int(self.levels) != self.levels or not (2 <= self.levels <= 1024):
@@ -141,6 +149,13 @@ class LCDStack:
             pr, pf = profiles
         Jr = self.rear_cell.jones(pr, kx, ky, lam)                          # (L, D, Λ, 2, 2)
         Jf = Jr if pf is pr else self.front_cell.jones(pf, kx, ky, lam)
+        # a film is laminated onto its panel: with the cell absent (enabled=False) so is the film
+        if self.rear_film.enabled and self.rear_cell.enabled:               # films: (D, Λ, 2, 2)
+            Fa, Fb = self.rear_film.for_cell(self.rear_cell, kx, ky, lam)
+            Jr = Fb[None] @ Jr @ Fa[None]
+        if self.front_film.enabled and self.front_cell.enabled:
+            Fa, Fb = self.front_film.for_cell(self.front_cell, kx, ky, lam)
+            Jf = Fb[None] @ Jf @ Fa[None]
         P1 = self.rear_polarizer.jones(kx, ky)[None, :, None]               # (1, D, 1, 2, 2)
         P2 = self.middle_polarizer.jones(kx, ky)[None, :, None]
         P3 = self.front_polarizer.jones(kx, ky)[None, :, None]
