@@ -7,6 +7,7 @@ import pytest
 
 from lfsim.stack import DirectorProfile, LCDStack, SheetPolarizer, TNCell, gooch_tarry_parallel, stack_tables
 from lfsim.stack.jones import smooth_basis_rotation, uniaxial_kz
+from lfsim.stack.film import WVFilm
 from lfsim.stack.panel import dot4
 
 
@@ -184,7 +185,8 @@ def test_chiral_dopant_raises_threshold():
 def p999_stack():
     return LCDStack(rear_polarizer=SheetPolarizer(45.0, efficiency=0.999),
                     middle_polarizer=SheetPolarizer(135.0, efficiency=0.999),
-                    front_polarizer=SheetPolarizer(45.0, efficiency=0.999), levels=9, grid=3)
+                    front_polarizer=SheetPolarizer(45.0, efficiency=0.999), levels=9, grid=3,
+                    rear_film=WVFilm(enabled=False))       # the bare cell's artefacts (film: test_stack_film)
 
 
 def test_tn_contrast_on_axis_with_p999(p999_stack):
