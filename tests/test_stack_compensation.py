@@ -17,13 +17,16 @@ import pytest
 
 import lfsim
 from lfsim.stack import Backlight, LCDStack, StackParams, model_ray_gain, stack_white
+from lfsim.stack.film import WVFilm
 
 pytestmark = pytest.mark.usefixtures("stack_table_cache")
 
 
 @pytest.mark.parametrize("head_deg", [0.0, 30.0])
 def test_ray_gain_is_white_transmission_toward_the_eye(head_deg):
-    stack = LCDStack(levels=24, grid=21, max_angle_deg=60.0)
+    # bare cells: the WV film steepens the off-axis white (0.861 at 30°), which magnifies the
+    # ray-vs-pixel-centre direction offset of this comparison from 0.24 % to 0.7 %
+    stack = LCDStack(levels=24, grid=21, max_angle_deg=60.0, rear_film=WVFilm(enabled=False))
     m = 0.0                      # backlight falloff off: the stack alone
     params = StackParams(stack=stack, backlight=Backlight(nonuniformity=0.0, falloff_exponent=m), tile_px=1)
     disp = lfsim.Display.prototype().crop(16, 8)

@@ -10,7 +10,8 @@ import numpy as np
 
 from .style import add_caption, new_figure, series_colors, to_srgb
 
-__all__ = ["plot_conoscope", "plot_grey_levels", "plot_effective_gamma", "plot_fig5"]
+__all__ = ["plot_conoscope", "plot_grey_levels", "plot_effective_gamma", "plot_fig5", "plot_iso_contrast",
+           "plot_dark_end"]
 
 #: Iso-contrast lines drawn on the contrast map.
 ISO_CONTRAST = (10, 50, 100, 200, 500)
@@ -53,7 +54,7 @@ def plot_grey_levels(data: dict, *, caption: str | None = None):
     for ax, key, label in ((axes[0], "horizontal", "horizontal angle (°, + = right)"),
                            (axes[1], "vertical", "vertical angle (°, + = viewer above)")):
         for i, g in enumerate(data["grey"]):
-            ax.plot(data["angles_deg"], data[key][i], color=cols[i], label=f"{g:.3f}")
+            ax.plot(data["angles_deg"], data[key][i], color=cols[i], label=f"{g:.3g}")
         ax.set_xlabel(label)
         ax.set_yscale("log")
         ax.set_ylim(1e-3, 1.5)
@@ -91,4 +92,66 @@ def plot_fig5(on_axis, off_axis, corrected, *, caption: str | None = None, title
         ax.set_yticks([])
     if caption:
         add_caption(fig, caption)
+    return fig, axes
+
+
+def plot_iso_contrast(cases: dict, *, level: float = 10.0, caption: str | None = None):
+    """Iso-contrast maps side by side (e.g. the panel with and without its WV film).
+
+    ``cases``: label → :func:`lfsim.stack.characterize.conoscope` output. Each map shows
+    log-contrast with the iso-contrast lines of :data:`ISO_CONTRAST`, the ``level`` contour bold
+    (red) and, in the title, how far it reaches horizontally and vertically
+    (:func:`lfsim.stack.characterize.iso_contrast_extent`).
+    """
+    from matplotlib.colors import LogNorm
+
+    from ..stack.characterize import iso_contrast_extent
+
+    n = len(cases)
+    fig, axes = new_figure(1, n, size=(4.6 * n + 0.6, 4.6), subplot_kw={"projection": "polar"})
+    axes = np.atleast_1d(axes)
+    vmax = max(float(np.max(c["contrast"])) for c in cases.values())
+    for ax, (label, data) in zip(axes, cases.items()):
+        psi = np.radians(data["azimuth_deg"])
+        P, R = np.meshgrid(psi, data["theta_deg"], indexing="ij")
+        cr = np.maximum(data["contrast"], 1e-3)
+        m = ax.pcolormesh(P, R, cr, shading="auto", cmap="viridis", norm=LogNorm(vmin=1, vmax=vmax))
+        lv = [c for c in ISO_CONTRAST if c != level and cr.min() < c < cr.max()]
+        if lv:
+            cs = ax.contour(P, R, cr, levels=lv, colors="white", linewidths=0.6)
+            ax.clabel(cs, fmt="%d", fontsize=6)
+        if cr.min() < level < cr.max():
+            ax.contour(P, R, cr, levels=[level], colors="red", linewidths=1.6)
+        e = iso_contrast_extent(data, level)
+
+        def fmt(v):
+            return f"> {e['theta_max_deg']:.0f}°" if not np.isfinite(v) else f"{v:.0f}°"
+
+        ax.set_title(f"{label}\nCR ≥ {level:g}: H {fmt(min(e['left'], e['right']))}, up {fmt(e['up'])}, "
+                     f"down {fmt(e['down'])}", fontsize=9)
+        ax.set_rlabel_position(200)
+        ax.set_yticks([20, 40, 60, 80])
+        ax.set_yticklabels(["20°", "40°", "60°", "80°"], fontsize=7)
+    fig.colorbar(m, ax=list(axes), shrink=0.7, pad=0.08, label="contrast ratio")
+    add_caption(fig, caption or f"Single-panel contrast ratio over the viewing hemisphere (radius = polar angle, "
+                                f"0° = right, 90° = up); red: CR = {level:g}, white: CR = "
+                                f"{', '.join(str(c) for c in ISO_CONTRAST if c != level)}.")
+    return fig, axes
+
+
+def plot_dark_end(data: dict, *, caption: str | None = None):
+    """Black drive vs darkest reachable level, relative to white, by angle (``dark_end_vs_angle``)."""
+    fig, axes = new_figure(1, 2, size=(11, 4.0), sharey=True)
+    for ax, key, label in ((axes[0], "horizontal", "horizontal angle (°, + = right)"),
+                           (axes[1], "vertical", "vertical angle (°, + = viewer above)")):
+        d = data[key]
+        ax.plot(data["angles_deg"], d["black_over_white"], label="black drive (code 0)")
+        ax.plot(data["angles_deg"], d["darkest_over_white"], ls="--", label="darkest reachable level")
+        ax.set_yscale("log")
+        ax.set_xlabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("luminance / white at that angle")
+    axes[1].legend(fontsize=8)
+    add_caption(fig, caption or f"Dark end of the grey scale, channel {data['channel']}: where the curves part, "
+                                "a grey drive is darker than black (dark-end grey inversion).")
     return fig, axes

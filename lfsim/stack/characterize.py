@@ -8,22 +8,61 @@
 * :func:`effective_gamma`: the exponent of a power law fitted to that grey scale at each angle.
 * :func:`panel_view`: one panel showing an image, seen from an eye point, with or without the
   paper's angle-dependent brightness correction (paper Fig. 5).
+* :func:`panel_stack`: which panel of the prototype is characterized (``rear`` as built, with its
+  WV films; ``bare``: the rear cell without films; ``front``: the front cell between the middle
+  and the front polarizer, without films, as in the prototype).
+* :func:`iso_contrast_extent`: how far the CR ≥ 10 (or any level) contour reaches per azimuth.
+* :func:`dark_end_vs_angle`: the black drive's luminance vs the darkest reachable level by
+  angle (TN dark-end grey inversion).
+* :func:`white_point_vs_angle`: hook for the white-point shift (CIE xy) of the spectral rung.
 
-"One LCD" is the rear panel between its polarizers (rear | cell | middle), the complete
-monitor panel. Pure numpy; no matplotlib.
+"One LCD" is the rear panel between its polarizers (rear | film | cell | film | middle), the
+complete monitor panel. Pure numpy; no matplotlib.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from ..geometry import Display, check_eyes
+from .film import WVFilm
 from .panel import LCDStack, stack_tables
 
 __all__ = ["conoscope", "grey_levels_vs_angle", "effective_gamma", "panel_view", "fit_panel_falloff",
-           "gamma_drive_codes", "make_test_card"]
+           "gamma_drive_codes", "make_test_card", "PANELS", "panel_stack", "iso_contrast_extent",
+           "dark_end_vs_angle", "white_point_vs_angle", "DARK_END_GREYS"]
+
+#: Panels ``lfsim panel --panel`` characterizes.
+PANELS = ("rear", "front", "bare")
+
+#: Grey levels of the grey-scale figures, with the dark end resolved (1/32, 1/16 before the eighths).
+DARK_END_GREYS = (0.0, 1 / 32, 1 / 16, 1 / 8, 2 / 8, 3 / 8, 4 / 8, 5 / 8, 6 / 8, 7 / 8, 1.0)
+
+
+def panel_stack(stack: LCDStack | None = None, panel: str = "rear") -> LCDStack:
+    """A stack whose single-panel slot (rear polarizer | film | cell | film | middle polarizer) is ``panel``.
+
+    Parameters
+    ----------
+    stack : LCDStack, optional
+        The prototype stack (default ``LCDStack()``).
+    panel : {'rear', 'front', 'bare'}
+        ``rear``: the rear panel as built (its polarizers and WV films); ``bare``: the same cell
+        without films; ``front``: the front cell between the middle and the front polarizer with
+        the front films (none in the prototype: they went with its polarizers, paper §4.1).
+    """
+    stack = LCDStack() if stack is None else stack
+    if panel == "rear":
+        return stack
+    if panel == "bare":
+        return replace(stack, rear_film=WVFilm(enabled=False))
+    if panel == "front":
+        return replace(stack, rear_polarizer=stack.middle_polarizer, rear_film=stack.front_film,
+                       rear_cell=stack.front_cell, middle_polarizer=stack.front_polarizer)
+    raise ValueError(f"panel must be one of {', '.join(PANELS)}, got {panel!r}")
 
 
 def _single(tab, codes, kx, ky, channel):
@@ -67,8 +106,11 @@ def conoscope(stack: LCDStack | None = None, *, theta_max_deg: float = 80.0, n_t
 
 
 def grey_levels_vs_angle(stack: LCDStack | None = None, *, levels: int = 9, gamma: float = 2.2,
-                         angles_deg=None, channel: int = 1) -> dict:
+                         angles_deg=None, channel: int = 1, grey=None) -> dict:
     """Luminance of a gamma-calibrated grey scale vs horizontal and vertical angle.
+
+    ``grey``: explicit grey levels in [0, 1], increasing (e.g. :data:`DARK_END_GREYS`, which
+    resolves the dark end); default ``levels`` equally spaced ones.
 
     Returns
     -------
@@ -81,6 +123,12 @@ def grey_levels_vs_angle(stack: LCDStack | None = None, *, levels: int = 9, gamm
     if np.any(np.abs(a) > 80):
         raise ValueError("angles_deg must lie within ±80°")
     g, codes = gamma_drive_codes(stack, levels, gamma, channel=channel)
+    if grey is not None:
+        g = np.asarray(grey, dtype=np.float64)
+        if g.ndim != 1 or g.size < 2 or np.any(~np.isfinite(g)) or np.any(np.diff(g) <= 0) or g[0] < 0 or g[-1] > 1:
+            raise ValueError(f"grey levels must be increasing values in [0, 1], got {grey!r}")
+        g_all, c_all = gamma_drive_codes(stack, 1025, gamma, channel=channel)
+        codes = np.interp(g, g_all, c_all)
     s = np.sin(np.radians(a))
     C, S = np.meshgrid(codes, s, indexing="ij")
     hor = _single(tab, C, S, 0 * S, channel)
@@ -166,3 +214,73 @@ def panel_view(image, display: Display, eye, stack: LCDStack | None = None, *, c
         code = np.interp(img[..., ch], env, codes)
         out[..., ch] = _single(tab, code, d[..., 0], d[..., 1], ch) * d[..., 2] ** falloff_exponent / t0.max()
     return out
+
+
+def iso_contrast_extent(data: dict, level: float = 10.0) -> dict:
+    """How far the contrast stays ``>= level`` from the normal, per azimuth (from :func:`conoscope`).
+
+    Returns
+    -------
+    dict: ``level``, ``azimuth_deg (nψ,)``, ``theta_deg (nψ,)``: the polar angle (°) where the
+    contrast first falls below ``level`` (linear interpolation in θ; ``inf`` where it never does
+    within the conoscope's θ range, 0 where it is below on-axis), and ``right``, ``up``, ``left``,
+    ``down`` (azimuth 0°, 90°, 180°, 270°), ``min`` over azimuth, ``theta_max_deg``.
+    """
+    th, cr = np.asarray(data["theta_deg"]), np.asarray(data["contrast"])
+    out = np.empty(cr.shape[0])
+    for i, row in enumerate(cr):
+        bad = np.nonzero(row < level)[0]
+        if bad.size == 0:
+            out[i] = math.inf
+        elif bad[0] == 0:
+            out[i] = 0.0
+        else:
+            j = bad[0]
+            out[i] = float(np.interp(level, [row[j], row[j - 1]], [th[j], th[j - 1]]))
+    psi = np.asarray(data["azimuth_deg"])
+
+    def at(a):
+        return float(out[int(np.argmin(np.abs(((psi - a) + 180.0) % 360.0 - 180.0)))])
+
+    return {"level": float(level), "azimuth_deg": psi, "theta_deg": out, "right": at(0), "up": at(90),
+            "left": at(180), "down": at(270), "min": float(out.min()), "theta_max_deg": float(th[-1])}
+
+
+def dark_end_vs_angle(stack: LCDStack | None = None, *, angles_deg=None, channel: int = 1) -> dict:
+    """The dark end of the grey scale by angle: black drive vs the darkest reachable level.
+
+    Off-axis a TN panel's black drive (code 0) is not its darkest state: some grey drive
+    transmits less (dark-end grey inversion, issue 11).
+
+    Returns
+    -------
+    dict: ``angles_deg (A,)`` and, for ``horizontal`` and ``vertical`` (+ = right / viewer
+    above), ``black_over_white``, ``darkest_over_white`` (A,) (relative to the white at that
+    angle) and ``darkest_code`` (A,), the tabulated drive code of the darkest level.
+    """
+    tab = stack_tables(stack)
+    a = np.linspace(-80.0, 80.0, 33) if angles_deg is None else np.asarray(angles_deg, dtype=np.float64)
+    if np.any(~np.isfinite(a)) or np.any(np.abs(a) > 80):
+        raise ValueError("angles_deg must lie within ±80°")
+    s = np.sin(np.radians(a))
+    C, S = np.meshgrid(tab.codes, s, indexing="ij")                       # (L, A)
+    out = {"angles_deg": a, "channel": "RGB"[channel]}
+    for key, (kx, ky) in (("horizontal", (S, 0 * S)), ("vertical", (0 * S, S))):
+        t = _single(tab, C, kx, ky, channel)
+        white = t.max(axis=0)
+        i = np.argmin(t, axis=0)
+        out[key] = {"black_over_white": t[0] / white, "darkest_over_white": t.min(axis=0) / white,
+                    "darkest_code": tab.codes[i]}
+    return out
+
+
+def white_point_vs_angle(stack: LCDStack | None = None, *, angles_deg=None):
+    """Hook: white-point shift (CIE 1931 xy) of the panel by viewing angle.
+
+    Needs the spectral rung (backlight spectrum, colour filters, dispersive Δn integrated against
+    the CIE colour-matching functions; issue 11), which the 3-wavelength tables cannot give.
+    Returns None until that rung provides it; ``lfsim panel`` then records ``white_point_xy:
+    null``. Expected return value: dict ``angles_deg (A,)``, ``horizontal``, ``vertical``
+    ``(A, 2)`` xy.
+    """
+    return None
