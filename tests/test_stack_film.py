@@ -138,6 +138,27 @@ def test_white_level_off_axis_with_film(profiles):
         assert float(np.interp(60.0, ANG, profiles["film"][d][1])) < float(np.interp(60.0, ANG, profiles["bare"][d][1]))
 
 
+def test_film_darkest_level_contrast_reaches_85_deg_horizontally():
+    """White over the darkest reachable drive level (the contrast a calibration that starts at
+    each direction's darkest level gets, issue 11 item 1): with the film CR >= 10 holds beyond
+    85° horizontally and 80° up (down: ~51°); the bare cell stops at ~52° H and ~21° down."""
+    codes = np.linspace(0.0, 1.0, 33)
+    s = np.sin(np.radians(ANG))
+
+    def extents(st):
+        out = {}
+        for d, (kx, ky) in {"right": (s, 0 * s), "left": (-s, 0 * s), "up": (0 * s, s), "down": (0 * s, -s)}.items():
+            t = st.single_panel(codes, kx, ky)[1]
+            out[d] = _extent(t.max(axis=0) / t.min(axis=0))
+        return out
+
+    film, bare = extents(LCDStack()), extents(LCDStack(rear_film=WVFilm(enabled=False)))
+    assert min(film["right"], film["left"]) >= 85.0
+    assert film["up"] >= 80.0
+    assert film["down"] > 45.0 and film["down"] > bare["down"] + 20.0
+    assert bare["right"] < 60.0
+
+
 @pytest.mark.xfail(strict=True, reason="the model with published WV parameters reaches CR >= 10 to ~53° H / "
                                        "59° up / 45° down, not the 85°/80° monitor spec (docs/physics.md §WV film)")
 def test_film_meets_monitor_spec(profiles):

@@ -20,7 +20,7 @@ __all__ = ["add_parser", "run"]
 #: What each ``--panel`` choice is, back to front.
 PANEL_TEXT = {"rear": "rear polarizer | WV film | TN cell | WV film | middle polarizer, as built",
               "bare": "rear polarizer | TN cell | middle polarizer, no films",
-              "front": "middle polarizer | TN cell | front polarizer, no films, as built"}
+              "front": "the front cell: middle polarizer | TN cell | front polarizer, no films, as built"}
 
 
 def add_parser(subparsers):
@@ -90,6 +90,7 @@ def run(args) -> int:
         cases["front cell with WV films"] = conoscope(replace(stack, rear_film=base.rear_film), n_theta=n_t,
                                                       n_azimuth=n_a, channel=ch)
     iso = {k: iso_contrast_extent(v, 10.0) for k, v in cases.items()}
+    iso_dark = {k: iso_contrast_extent(v, 10.0, key="contrast_darkest") for k, v in cases.items()}
     angles = np.linspace(-80, 80, 17 if args.quick else 65)
     grey = grey_levels_vs_angle(stack, angles_deg=angles, channel=ch, grey=DARK_END_GREYS)
     gam = effective_gamma(grey)
@@ -139,6 +140,8 @@ def run(args) -> int:
         "paper_correction_ab_deg": [a, b],
         "iso_contrast_10": {k: {d: v[d] for d in ("right", "left", "up", "down", "min", "theta_max_deg")}
                             for k, v in iso.items()},
+        "iso_contrast_10_darkest_level": {k: {d: v[d] for d in ("right", "left", "up", "down", "min", "theta_max_deg")}
+                                          for k, v in iso_dark.items()},
         "dark_end": {"angles_deg": angles.tolist(),
                      **{key: {q: np.asarray(dark[key][q]).tolist() for q in dark[key]} for key in ("horizontal", "vertical")}},
         "white_point_xy": None if white_xy is None else {q: np.asarray(v).tolist() for q, v in white_xy.items()},

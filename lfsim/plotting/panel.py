@@ -100,7 +100,8 @@ def plot_iso_contrast(cases: dict, *, level: float = 10.0, caption: str | None =
 
     ``cases``: label → :func:`lfsim.stack.characterize.conoscope` output. Each map shows
     log-contrast with the iso-contrast lines of :data:`ISO_CONTRAST`, the ``level`` contour bold
-    (red) and, in the title, how far it reaches horizontally and vertically
+    (red; dashed orange: the same level of white over the darkest reachable drive level, where the
+    data have ``contrast_darkest``) and, in the title, how far it reaches horizontally and vertically
     (:func:`lfsim.stack.characterize.iso_contrast_extent`).
     """
     from matplotlib.colors import LogNorm
@@ -122,6 +123,10 @@ def plot_iso_contrast(cases: dict, *, level: float = 10.0, caption: str | None =
             ax.clabel(cs, fmt="%d", fontsize=6)
         if cr.min() < level < cr.max():
             ax.contour(P, R, cr, levels=[level], colors="red", linewidths=1.6)
+        if "contrast_darkest" in data:
+            cd = np.maximum(data["contrast_darkest"], 1e-3)
+            if cd.min() < level < cd.max():
+                ax.contour(P, R, cd, levels=[level], colors="orange", linewidths=1.2, linestyles="--")
         e = iso_contrast_extent(data, level)
 
         def fmt(v):
@@ -134,7 +139,8 @@ def plot_iso_contrast(cases: dict, *, level: float = 10.0, caption: str | None =
         ax.set_yticklabels(["20°", "40°", "60°", "80°"], fontsize=7)
     fig.colorbar(m, ax=list(axes), shrink=0.7, pad=0.08, label="contrast ratio")
     add_caption(fig, caption or f"Single-panel contrast ratio over the viewing hemisphere (radius = polar angle, "
-                                f"0° = right, 90° = up); red: CR = {level:g}, white: CR = "
+                                f"0° = right, 90° = up); red: CR = {level:g} (black drive), dashed orange: "
+                                f"white / darkest reachable level = {level:g}; white: CR = "
                                 f"{', '.join(str(c) for c in ISO_CONTRAST if c != level)}.")
     return fig, axes
 

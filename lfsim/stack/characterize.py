@@ -89,7 +89,10 @@ def conoscope(stack: LCDStack | None = None, *, theta_max_deg: float = 80.0, n_t
     Returns
     -------
     dict: ``theta_deg (nθ,)``, ``azimuth_deg (nψ,)``, ``white``, ``black``, ``contrast`` (nψ, nθ)
-    (white/black relative to the unpolarized backlight).
+    (white/black relative to the unpolarized backlight; black = the black drive, code 0) and
+    ``darkest``, ``contrast_darkest`` (nψ, nθ): the darkest tabulated drive level toward each
+    direction and white over it (the contrast a calibration starting at the darkest reachable
+    level gets; off-axis a grey drive can be darker than black).
     """
     if not (0 < theta_max_deg <= 80):
         raise ValueError(f"theta_max_deg must be in (0, 80], got {theta_max_deg}")
@@ -101,8 +104,10 @@ def conoscope(stack: LCDStack | None = None, *, theta_max_deg: float = 80.0, n_t
     c_white = tab.codes[np.argmax(_single(tab, tab.codes, 0 * tab.codes, 0 * tab.codes, channel))]
     white = _single(tab, np.full(kx.shape, c_white), kx, ky, channel)
     black = _single(tab, np.zeros(kx.shape), kx, ky, channel)
+    darkest = np.min([_single(tab, np.full(kx.shape, c), kx, ky, channel) for c in tab.codes], axis=0)
     return {"theta_deg": np.degrees(th), "azimuth_deg": np.degrees(ps), "white": white, "black": black,
-            "contrast": white / np.maximum(black, 1e-12), "channel": "RGB"[channel]}
+            "contrast": white / np.maximum(black, 1e-12), "darkest": darkest,
+            "contrast_darkest": white / np.maximum(darkest, 1e-12), "channel": "RGB"[channel]}
 
 
 def grey_levels_vs_angle(stack: LCDStack | None = None, *, levels: int = 9, gamma: float = 2.2,
@@ -216,7 +221,7 @@ def panel_view(image, display: Display, eye, stack: LCDStack | None = None, *, c
     return out
 
 
-def iso_contrast_extent(data: dict, level: float = 10.0) -> dict:
+def iso_contrast_extent(data: dict, level: float = 10.0, *, key: str = "contrast") -> dict:
     """How far the contrast stays ``>= level`` from the normal, per azimuth (from :func:`conoscope`).
 
     Returns
@@ -225,8 +230,9 @@ def iso_contrast_extent(data: dict, level: float = 10.0) -> dict:
     contrast first falls below ``level`` (linear interpolation in θ; ``inf`` where it never does
     within the conoscope's θ range, 0 where it is below on-axis), and ``right``, ``up``, ``left``,
     ``down`` (azimuth 0°, 90°, 180°, 270°), ``min`` over azimuth, ``theta_max_deg``.
+    ``key``: ``"contrast"`` (white / black drive) or ``"contrast_darkest"`` (white / darkest level).
     """
-    th, cr = np.asarray(data["theta_deg"]), np.asarray(data["contrast"])
+    th, cr = np.asarray(data["theta_deg"]), np.asarray(data[key])
     out = np.empty(cr.shape[0])
     for i, row in enumerate(cr):
         bad = np.nonzero(row < level)[0]
