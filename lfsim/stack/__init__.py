@@ -18,6 +18,7 @@ from .characterize import conoscope, effective_gamma, grey_levels_vs_angle, pane
 from .angular import angular_gain, beta_map, fit_angular_falloff, stack_white
 from .compensation import compensation_study, model_ray_gain
 from .elements import Backlight, Diffuser, LCResponse, Misalignment
+from .film import WVFilm
 from .ladder import STACK_BACKENDS, perceived_luminance, psnr_views, rung_report, simulate
 from .panel_calibration import calibration_residual, drive_calibration, eye_directions, layer_response
 from .spec import DEFAULT_RUNG, RUNG_REGISTRY, RUNGS, Rung, RungSpec, StackParams, rung_spec
@@ -29,7 +30,7 @@ __all__ = [
     "simulate", "StackParams", "RUNGS", "DEFAULT_RUNG", "RUNG_REGISTRY", "Rung", "RungSpec", "rung_spec",
     "STACK_BACKENDS", "rung_report", "psnr_views", "perceived_luminance",
     "LCDStack", "StackTables", "stack_tables",
-    "SheetPolarizer", "TNCell", "DirectorProfile", "gooch_tarry_parallel",
+    "SheetPolarizer", "TNCell", "DirectorProfile", "gooch_tarry_parallel", "WVFilm",
     "Backlight", "Diffuser", "Misalignment", "LCResponse",
     "drive_calibration", "layer_response", "eye_directions", "calibration_residual",
     "conoscope", "grey_levels_vs_angle", "effective_gamma", "panel_view",

@@ -1,8 +1,10 @@
 """The prototype's polarizer/cell arrangement and its tabulated response.
 
-Stack, back to front (paper §4.1): backlight | rear polarizer | rear TN cell | middle polarizer |
-diffuser | front TN cell | front (clear) polarizer. The front LCD's own rear polarizer was
-removed, so both cells share the middle polarizer; the polarizers alternate (crossed).
+Stack, back to front (paper §4.1): backlight | rear polarizer | rear WV film | rear TN cell |
+rear WV film | middle polarizer | diffuser | front TN cell | front (clear) polarizer. The front
+LCD's own rear polarizer was removed, so both cells share the middle polarizer; the polarizers
+alternate (crossed). The intact rear panel keeps its wide-view compensation films
+(:mod:`lfsim.stack.film`); the front cell lost them with its polarizers (``front_film`` off).
 Both cells are the same panel type mounted the same way (rubbing 45° → 135°, mid-plane director
 in the vertical plane: a TN monitor's vertical viewing asymmetry). The rear cell sees light
 polarized along its entrance director (e-mode), the front cell light polarized across it (o-mode);
