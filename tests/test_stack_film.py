@@ -160,7 +160,7 @@ def test_film_darkest_level_contrast_reaches_85_deg_horizontally():
 
 
 @pytest.mark.xfail(strict=True, reason="the model with published WV parameters reaches CR >= 10 to ~53° H / "
-                                       "59° up / 45° down, not the 85°/80° monitor spec (docs/physics.md §WV film)")
+                                       "59° up / 45° down, not the 85°/80° monitor spec (docs/physics.md §3.1)")
 def test_film_meets_monitor_spec(profiles):
     film = profiles["film"]
     assert min(_extent(film["right"][0]), _extent(film["left"][0])) >= 85.0

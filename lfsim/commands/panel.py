@@ -143,7 +143,8 @@ def run(args) -> int:
         "iso_contrast_10_darkest_level": {k: {d: v[d] for d in ("right", "left", "up", "down", "min", "theta_max_deg")}
                                           for k, v in iso_dark.items()},
         "dark_end": {"angles_deg": angles.tolist(),
-                     **{key: {q: np.asarray(dark[key][q]).tolist() for q in dark[key]} for key in ("horizontal", "vertical")}},
+                     **{key: {q: np.asarray(dark[key][q]).tolist() for q in dark[key]}
+                        for key in ("horizontal", "vertical")}},
         "white_point_xy": None if white_xy is None else {q: np.asarray(v).tolist() for q, v in white_xy.items()},
         "on_axis_calibration_residual": {"directions": ["30° down", "30° up", "30° right"],
                                          "intended": res["intended"].tolist(), "seen": res["seen"].tolist(),

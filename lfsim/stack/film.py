@@ -13,7 +13,7 @@ directions cancels (Mori 2005, Fig. 3).
 
 Geometry of one panel's pair (back to front, light from the rear polarizer):
 
-    polarizer | TAC (C-plate) | discotic β: tilt_min → tilt_max | cell | discotic β: tilt_max → tilt_min | TAC | polarizer
+    polarizer | TAC (C-plate) | discotic β: min → max | cell | discotic β: max → min | TAC | polarizer
 
 The discotic side with the larger tilt faces the cell (air side toward the cell glass, as
 laminated). Each film is rubbing-aligned: the in-plane azimuth of its optic axis equals the LC
