@@ -242,8 +242,9 @@ def test_panel_builder_rows(tmp_path):
     # the on-axis view is the reference of every column
     assert on["mean_luminance_rel"] == pytest.approx(1.0) and on["luminance_nonuniformity"] == pytest.approx(0.0)
     assert on["rms_error_vs_on_axis_after_brightness_match"] < 1e-6
-    # a TN panel seen 35 cm right and 15 cm up is darker and no longer uniform
-    assert off["mean_luminance_rel"] < 0.9 and off["luminance_nonuniformity"] > 0.1
+    # a TN panel seen 35 cm right and 15 cm up changes brightness and is no longer uniform
+    # above the panel (monitor orientation, issue 11) greys wash out: brighter, not darker
+    assert abs(off["mean_luminance_rel"] - 1.0) > 0.1 and off["luminance_nonuniformity"] > 0.1
     assert off["rms_error_vs_on_axis_after_brightness_match"] > 0.01
     # the caption states what the numbers show (direction and values), not a hoped-for effect
     cap = json.loads((tmp_path / "pn.json").read_text())["caption"]

@@ -17,6 +17,8 @@ import math
 import numpy as np
 import pytest
 
+from lfsim.stack.film import WVFilm
+
 import lfsim
 from lfsim.stack import LCDStack, SheetPolarizer, stack_tables
 from lfsim.stack.panel_calibration import level_luts, monotone_branch, tracked_levels
@@ -32,7 +34,8 @@ def _stack(inversion="below", **kw):
     cell = TNCell(inversion=inversion)
     return LCDStack(rear_polarizer=SheetPolarizer(45.0, efficiency=0.999), rear_cell=cell,
                     middle_polarizer=SheetPolarizer(135.0, efficiency=0.999), front_cell=cell,
-                    front_polarizer=SheetPolarizer(45.0, efficiency=0.999), **kw)
+                    front_polarizer=SheetPolarizer(45.0, efficiency=0.999),
+                    rear_film=WVFilm(enabled=False), **kw)   # the bare cell (film: test_stack_film)
 
 
 @pytest.fixture(scope="module")

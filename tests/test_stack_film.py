@@ -128,20 +128,23 @@ def test_film_widens_the_iso_contrast_contour(profiles):
 
 def test_white_level_off_axis_with_film(profiles):
     """The film costs off-axis white (it retards the bright state too): with it the white at 45°
-    stays above 60 % and at 60° above 30 % of the on-axis white in every direction (measured 45°:
-    67/77/66 % right/up/down, 60°: 45/54/34 %; bare cell at 60°: 66/52/75 %)."""
+    stays above 60 % and at 60° above 30 % of the on-axis white in every direction. Measured in
+    the "above"-inverting orientation (45°: 67/77/66 % right/up/down, 60°: 45/54/34 %; bare cell
+    at 60°: 66/52/75 %); the default monitor orientation ("below", issue 11) is the cell and its
+    films turned by 180°, which swaps up and down."""
     for d in ("right", "up", "down"):
         w = profiles["film"][d][1]
         assert float(np.interp(45.0, ANG, w)) > 0.6 * w[0], d
         assert float(np.interp(60.0, ANG, w)) > 0.3 * w[0], d
-    for d in ("right", "down"):
+    for d in ("right", "up"):
         assert float(np.interp(60.0, ANG, profiles["film"][d][1])) < float(np.interp(60.0, ANG, profiles["bare"][d][1]))
 
 
 def test_film_darkest_level_contrast_reaches_85_deg_horizontally():
     """White over the darkest reachable drive level (the contrast a calibration that starts at
     each direction's darkest level gets, issue 11 item 1): with the film CR >= 10 holds beyond
-    85° horizontally and 80° up (down: ~51°); the bare cell stops at ~52° H and ~21° down."""
+    85° horizontally and 80° down (up: ~51°); the bare cell stops at ~52° H and ~21° up
+    (default "below" orientation: up and down swapped against the old "above" cell)."""
     codes = np.linspace(0.0, 1.0, 33)
     s = np.sin(np.radians(ANG))
 
@@ -154,13 +157,13 @@ def test_film_darkest_level_contrast_reaches_85_deg_horizontally():
 
     film, bare = extents(LCDStack()), extents(LCDStack(rear_film=WVFilm(enabled=False)))
     assert min(film["right"], film["left"]) >= 85.0
-    assert film["up"] >= 80.0
-    assert film["down"] > 45.0 and film["down"] > bare["down"] + 20.0
+    assert film["down"] >= 80.0
+    assert film["up"] > 45.0 and film["up"] > bare["up"] + 20.0
     assert bare["right"] < 60.0
 
 
 @pytest.mark.xfail(strict=True, reason="the model with published WV parameters reaches CR >= 10 to ~53° H / "
-                                       "59° up / 45° down, not the 85°/80° monitor spec (docs/physics.md §3.1)")
+                                       "59° down / 45° up, not the 85°/80° monitor spec (docs/physics.md §3.1)")
 def test_film_meets_monitor_spec(profiles):
     film = profiles["film"]
     assert min(_extent(film["right"][0]), _extent(film["left"][0])) >= 85.0

@@ -184,6 +184,6 @@ class WVFilm:
 
     def for_cell(self, cell, kx, ky, wavelength_m):
         """``(J_entrance, J_exit)`` of the pair around ``cell`` (a :class:`TNCell`): ``(D, Λ, 2, 2)`` each."""
-        phi0 = cell.rubbing_deg
+        phi0 = getattr(cell, "entrance_azimuth_deg", cell.rubbing_deg)   # the film turns with the cell (orientation)
         return (self.jones(phi0, "entrance", kx, ky, wavelength_m),
                 self.jones(phi0 + cell.twist_deg, "exit", kx, ky, wavelength_m))
