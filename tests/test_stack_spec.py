@@ -25,13 +25,13 @@ def display():
     return lfsim.Display.prototype().crop(24, 12)
 
 
-def test_registry_lists_the_four_rungs_with_description_and_cost():
-    assert RUNGS == ("ideal", "gamma", "tn", "prototype")
+def test_registry_lists_the_rungs_with_description_and_cost():
+    assert RUNGS == ("ideal", "gamma", "tn", "prototype", "spectral")
     assert tuple(RUNG_REGISTRY) == RUNGS and DEFAULT_RUNG in RUNG_REGISTRY
     for name, r in RUNG_REGISTRY.items():
         assert r.name == name and len(r.description) > 20 and r.cost > 0
-    assert [r.polarized for r in RUNG_REGISTRY.values()] == [False, False, True, True]
-    assert [r.angular_brightness for r in RUNG_REGISTRY.values()] == [False, True, False, False]
+    assert [r.polarized for r in RUNG_REGISTRY.values()] == [False, False, True, True, True]
+    assert [r.angular_brightness for r in RUNG_REGISTRY.values()] == [False, True, False, False, False]
     assert RUNG_REGISTRY["tn"].elements == frozenset()
     assert RUNG_REGISTRY["prototype"].elements == {"nonuniformity", "diffuser", "misalignment", "temporal",
                                                    "stripes"}

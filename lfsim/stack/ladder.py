@@ -35,7 +35,7 @@ import time
 import numpy as np
 
 from ..geometry import Display, check_eyes
-from . import jit, reference
+from . import jit, reference, spectral
 from .angular import angular_gain, fit_angular_falloff
 from .panel import stack_tables
 from .panel_calibration import on_axis_responses, tracked_levels
@@ -136,6 +136,8 @@ def simulate(masks, eyes, display: Display, *, model: str = DEFAULT_RUNG, params
                                                               falloff_exponent=params.backlight.falloff_exponent)
             views = (views * angular_gain(display, eyes, a, b)[..., None]).astype(np.float32)   # (N, H, W) gain
         return views
+    if rung.name == "spectral":
+        return spectral.polarized_views(front, rear, display, eyes, params, backend=be, progress=progress)
     if be == "numpy":
         return reference.polarized_views(front, rear, display, eyes, params, model=rung.name, progress=progress)
     levels = None if params.calibration == "on-axis" else _levels(front, rear, display, eyes, params, rung.name, be)
@@ -193,12 +195,13 @@ def psnr_views(perceived, targets, beta, weights=None) -> np.ndarray:
 
 
 def rung_report(masks, eyes, display: Display, *, targets=None, beta: float | None = None,
-                params: StackParams | None = None, rungs=RUNGS, reference: str = "prototype") -> dict:
+                params: StackParams | None = None, rungs=None, reference: str = "prototype") -> dict:
     """How much each rung changes the picture, so users can pick the cheapest accurate one.
 
     For each rung: the wall time, PSNR of ``perceived/β`` against ``targets`` (if given), and
     the PSNR of the rung against the ``reference`` rung (both divided by β; 'fidelity': how close
-    a cheaper rung gets to the most complete model). Only constrained rays count.
+    a cheaper rung gets to the most complete model). Only constrained rays count. ``rungs``
+    default: every rung of :data:`RUNGS` except ``spectral`` (name it to include it).
 
     Returns
     -------
@@ -206,6 +209,8 @@ def rung_report(masks, eyes, display: Display, *, targets=None, beta: float | No
     (per view), "mean_brightness"}}, "reference": reference}``
     """
     eyes = check_eyes(eyes)
+    if rungs is None:                                # every rung but the ~30x dearer spectral one
+        rungs = tuple(r for r in RUNGS if r != "spectral")
     if beta is None:
         beta = float(getattr(masks, "beta", 1.0))
     w = constrained(display, eyes)

@@ -74,6 +74,9 @@ RUNG_REGISTRY = {r.name: r for r in (
                "cos^m falloff", 1.0, True),
     Rung("prototype", "tn + backlight non-uniformity, diffuser, front-panel misalignment, LC temporal "
                       "response (and sub-pixel stripes if asked)", 1.3, True, elements=PROTOTYPE_ELEMENTS),
+    Rung("spectral", "prototype elements with spectral optics: LED backlight SPD x colour filters x TN stack "
+                     "per wavelength (400-700 nm), CIE 1931 -> linear sRGB (lfsim.stack.spectral)", 30.0, True,
+         elements=PROTOTYPE_ELEMENTS - {"stripes"}),
 )}
 #: Rung names from cheapest to most complete.
 RUNGS = tuple(RUNG_REGISTRY)
