@@ -95,23 +95,25 @@ def test_on_axis_white_is_one(output):
     np.testing.assert_allclose(rgb[0, 0], 1.0, atol=1e-12)
 
 
-def _delta_model():
+def _delta_model(calibration="spectral"):
     wl = tuple(float(w) for w in range(400, 701, 5))
     filt = tuple(tuple(1.0 if w == lam else 0.0 for w in wl) for lam in (610.0, 550.0, 465.0))
-    return SpectralModel(wavelengths_nm=wl, filters=filt, output="display")
+    return SpectralModel(wavelengths_nm=wl, filters=filt, output="display", calibration=calibration)
 
 
 def test_narrow_band_limit_reproduces_the_three_wavelength_rung(rng):
     """Delta-like filters at 610/550/465 nm in display primaries: the spectral rung's views equal
-    the prototype rung's (same drive levels, same elements) to float32 precision."""
+    the prototype rung's (same elements; the spectral calibration then measures each channel at
+    its one wavelength, so the drive levels agree too) to float32 precision."""
     display = lfsim.Display.prototype().crop(16, 10)
     params = StackParams(stack=LCDStack(**SMALL))
     eyes = np.array([[0.0, 0.0, 0.6], [0.25, 0.1, 0.5]])
     front = rng.uniform(0.05, 1, (2, 10, 16, 3)).astype(np.float32)
     rear = rng.uniform(0.05, 1, (2, 10, 16, 3)).astype(np.float32)
     ref = simulate((front, rear), eyes, display, model="prototype", params=params, backend="numpy")
-    got = polarized_views(front, rear, display, eyes, params, model=_delta_model(), backend="numpy")
-    np.testing.assert_allclose(got, ref, rtol=2e-5, atol=2e-6)
+    for calibration in ("spectral", "3-wavelength"):
+        got = polarized_views(front, rear, display, eyes, params, model=_delta_model(calibration), backend="numpy")
+        np.testing.assert_allclose(got, ref, rtol=2e-5, atol=2e-6)
 
 
 def test_spectral_rung_through_simulate_white_and_backends(rng):

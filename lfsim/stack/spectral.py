@@ -16,8 +16,11 @@ white-balanced display); ``output="display"`` expresses XYZ in the display's own
 primaries (each channel alone at white), so a channel's value is directly comparable with the
 3-wavelength rung's (in the narrow-band limit the two are equal: the test tying the rungs).
 
-Drive levels come from the stack's own (3-wavelength) calibration, so the spectral rung differs
-from ``prototype`` in the optics only. Channels add (no sub-pixel cross-talk); the sub-pixel
+Drive levels: the ``"on-axis"`` calibration inverts each channel's spectrally integrated
+luminance response (``SpectralModel.calibration="spectral"``, a photometer calibration;
+:func:`spectral_responses`) or, with ``"3-wavelength"``, reuses the ``prototype`` rung's levels
+(then the two rungs differ in the optics only); ``"tracked"`` uses the 3-wavelength tracked
+levels. Channels add (no sub-pixel cross-talk); the sub-pixel
 stripes are not modelled here.
 
 Dispersion: the stack's cells (two-term Cauchy of :class:`lfsim.stack.tn_cell.TNCell`) by
@@ -47,7 +50,7 @@ from .tn_cell import TNCell
 
 __all__ = ["SpectralModel", "DispersiveTNCell", "E7_CAUCHY", "extended_cauchy", "check_spectrum",
            "gaussian_filters", "backlight_spd", "spectral_stack", "patch_rgb", "patch_xyz",
-           "white_point_xy", "polarized_views", "CIE_RANGE_NM", "DEFAULT_FILTERS"]
+           "white_point_xy", "polarized_views", "spectral_responses", "calibrated_levels", "white_levels", "CIE_RANGE_NM", "DEFAULT_FILTERS"]
 
 #: Wavelength range of the CIE 1931 colour matching functions, nm (CIE 015:2018).
 CIE_RANGE_NM = (360.0, 830.0)
@@ -202,6 +205,11 @@ class SpectralModel:
         primaries.
     dispersion : {None, "E7"}
         The stack's own cells (None) or E7's extended Cauchy dispersion (:meth:`DispersiveTNCell.e7`).
+    calibration : {"spectral", "3-wavelength"}
+        How the ``"on-axis"`` drive calibration is measured: on the spectrally integrated
+        luminance of each channel (``"spectral"``, default: what a photometer calibration of the
+        real panel does, :func:`spectral_responses`) or at the channel's single wavelength, as
+        the ``tn``/``prototype`` rungs do (``"3-wavelength"``: same drive levels as those).
     """
 
     wavelengths_nm: tuple = tuple(float(w) for w in range(400, 701, 10))
@@ -210,6 +218,7 @@ class SpectralModel:
     filter_passes: int = 2
     output: str = "srgb"
     dispersion: str | None = None
+    calibration: str = "spectral"
 
     def __post_init__(self):
         wl, _ = check_spectrum(self.wavelengths_nm, name="SpectralModel.wavelengths_nm")
@@ -230,6 +239,8 @@ class SpectralModel:
             raise ValueError(f"SpectralModel.filter_passes must be an integer in [1, 4], got {self.filter_passes!r}")
         if self.output not in ("srgb", "display"):
             raise ValueError(f"SpectralModel.output must be 'srgb' or 'display', got {self.output!r}")
+        if self.calibration not in ("spectral", "3-wavelength"):
+            raise ValueError(f"SpectralModel.calibration must be 'spectral' or '3-wavelength', got {self.calibration!r}")
         if self.dispersion not in (None, "E7"):
             raise ValueError(f"SpectralModel.dispersion must be None or 'E7', got {self.dispersion!r}")
 
@@ -412,15 +423,59 @@ def white_point_xy(angles_deg, *, direction: str = "horizontal", stack: LCDStack
     return xyz[:, :2] / xyz.sum(axis=1, keepdims=True)
 
 
+def spectral_responses(stack: LCDStack, model: SpectralModel, bit_depth: int = 8) -> dict:
+    """On-axis responses per layer and channel on the spectrally integrated luminance.
+
+    Like :func:`lfsim.stack.panel_calibration.on_axis_responses` (same envelopes, front layer
+    with the rear at its brightest level, codes interpolated linearly between the stack's
+    tabulated ``levels``), but channel c's response is ``Σ_λ ȳ-weight W[c, λ, 1] T(λ)``: what a
+    photometer behind channel c's filter measures. Returns ``{"rear": (3, K), "front": (3, K)}``.
+    """
+    K = 2 ** int(bit_depth)
+    codes = stack.codes()
+    L = codes.size
+    W = model.channel_weights()
+    idx = _active(W)
+    rear, front = _transmittance(stack, model, codes, [0.0], [0.0], idx)          # (Λa, L, 1, 4)
+    x = np.linspace(0.0, L - 1.0, K)
+    l0 = np.minimum(np.floor(x).astype(np.int64), L - 2)
+    f = (x - l0)[None, :, None]
+    r = rear[:, l0, 0] * (1 - f) + rear[:, l0 + 1, 0] * f                          # (Λa, K, 4)
+    fr = front[:, l0, 0] * (1 - f) + front[:, l0 + 1, 0] * f
+    out = {"rear": np.empty((3, K)), "front": np.empty((3, K))}
+    for c in range(3):
+        wy = W[c, idx, 1][:, None]
+        tr = np.sum(wy * (r[..., 0] + r[..., 1]), axis=0)
+        best = int(np.argmax(tr))
+        tf = np.sum(wy * dot4(fr, r[:, best][:, None]), axis=0)
+        for name, t in (("rear", tr), ("front", tf)):
+            env = np.maximum.accumulate(t)
+            out[name][c] = env / env[-1]
+    return out
+
+
+def calibrated_levels(stack: LCDStack, model: SpectralModel, front, rear, bit_depth: int = 8):
+    """Drive levels ``(lf, lg)`` (int64) of masks ``(..., 3)`` under ``model.calibration`` (on-axis)."""
+    if model.calibration == "spectral":
+        c0 = spectral_responses(stack, model, bit_depth)
+    else:
+        c0 = on_axis_responses(stack_tables(stack), bit_depth)
+    return drive_levels(front, c0["front"]), drive_levels(rear, c0["rear"])
+
+
 # --------------------------------------------------------------------------- full views
-def white_levels(tab3, params: StackParams, display, eyes=None):
+def white_levels(tab3, params: StackParams, display, model: SpectralModel | None = None):
     """Drive levels ``(front (3,), rear (3,))`` int of mask value 1 under ``params.calibration``
-    (the on-axis one for ``"tracked"``: the display's white is defined on-axis; K − 1 for ``"raw"``)."""
+    (``"on-axis"``: ``model.calibration``; ``"tracked"``: the 3-wavelength on-axis one, the
+    display's white being defined on-axis; ``"raw"``: K − 1)."""
     K = 2 ** display.bit_depth
     if params.calibration == "raw":
         return np.full(3, K - 1), np.full(3, K - 1)
-    c0 = on_axis_responses(tab3, display.bit_depth)
     one = np.ones((1, 3), dtype=np.float32)
+    if params.calibration == "on-axis" and model is not None:
+        lf, lg = calibrated_levels(params.stack, model, one, one, display.bit_depth)
+        return lf[0], lg[0]
+    c0 = on_axis_responses(tab3, display.bit_depth)
     return drive_levels(one, c0["front"])[0], drive_levels(one, c0["rear"])[0]
 
 
@@ -459,14 +514,13 @@ def polarized_views(front, rear, display, eyes, params: StackParams, *, model: S
     tab3 = stack_tables(params.stack)
     K = 2 ** display.bit_depth
     if params.calibration == "on-axis":
-        c0 = on_axis_responses(tab3, display.bit_depth)
-        lf, lg = drive_levels(front, c0["front"]), drive_levels(rear, c0["rear"])
+        lf, lg = calibrated_levels(params.stack, model, front, rear, display.bit_depth)
     elif params.calibration == "tracked":
         point = np.asarray(rung_spec(display, params, base, eyes).calibration_point_m)
         lf, lg = tracked_levels(tab3, front, rear, display, point, params.tile_px, K)
     else:
         lf, lg = np.rint(front * (K - 1)).astype(np.int64), np.rint(rear * (K - 1)).astype(np.int64)
-    lw = white_levels(tab3, params, display, eyes)
+    lw = white_levels(tab3, params, display, model)
     W = model.channel_weights()
     idx = _active(W)
     wl = model.grid
