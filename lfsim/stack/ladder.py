@@ -209,7 +209,7 @@ def rung_report(masks, eyes, display: Display, *, targets=None, beta: float | No
     (per view), "mean_brightness"}}, "reference": reference}``
     """
     eyes = check_eyes(eyes)
-    if rungs is None:                                # every rung but the ~30x dearer spectral one
+    if rungs is None:                                # every rung but the ~40x dearer spectral one
         rungs = tuple(r for r in RUNGS if r != "spectral")
     if beta is None:
         beta = float(getattr(masks, "beta", 1.0))
