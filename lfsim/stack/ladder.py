@@ -11,6 +11,8 @@ rung           what it models                                                   
                colour), 8-bit drive with on-axis calibration, backlight cos^m falloff
 ``prototype``  tn + backlight non-uniformity + diffuser (blur, depolarization) +           ~1.3×
                front-panel misalignment + LC temporal response
+``spectral``   prototype with the optics integrated over the backlight spectrum, colour   ~50×
+               filters and CIE 1931 (:mod:`lfsim.stack.spectral`)
 =============  =======================================================================  ==========
 
 Cost: time relative to ``ideal`` with the Dr.Jit backend (default); the numpy reference

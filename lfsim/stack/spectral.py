@@ -396,8 +396,12 @@ def _patch_xyz_weights(stack, model, W, fc, rc, kx, ky):
 
 
 def white_point_xy(angles_deg, *, direction: str = "horizontal", stack: LCDStack | None = None,
-                   model: SpectralModel | None = None) -> np.ndarray:
-    """CIE 1931 xy of full white (both layers at code 1) seen at ``angles_deg``, ``(n, 2)``.
+                   model: SpectralModel | None = None, calibrated: bool = True) -> np.ndarray:
+    """CIE 1931 xy of full white seen at ``angles_deg``, ``(n, 2)``.
+
+    Full white: mask value 1 on both layers through ``model``'s on-axis calibration
+    (``calibrated=True``: the drive levels the display shows for white; the blue channel of a
+    first-minimum cell peaks below code 1), or both layers at drive code 1 (``calibrated=False``).
 
     Parameters
     ----------
@@ -419,7 +423,12 @@ def white_point_xy(angles_deg, *, direction: str = "horizontal", stack: LCDStack
     model = SpectralModel() if model is None else model
     s = np.sin(np.radians(a))
     kx, ky = (s, np.zeros_like(s)) if direction == "horizontal" else (np.zeros_like(s), s)
-    xyz = patch_xyz(stack, model, np.ones((1, 3)), np.ones((1, 3)), kx, ky)[0]
+    fw = rw = np.ones((1, 3))
+    if calibrated:
+        one = np.ones((1, 3), dtype=np.float32)
+        lf, lg = calibrated_levels(stack, model, one, one)
+        fw, rw = lf / 255.0, lg / 255.0
+    xyz = patch_xyz(stack, model, fw, rw, kx, ky)[0]
     return xyz[:, :2] / xyz.sum(axis=1, keepdims=True)
 
 
