@@ -102,18 +102,22 @@ def _delta_model(calibration="spectral"):
 
 
 def test_narrow_band_limit_reproduces_the_three_wavelength_rung(rng):
-    """Delta-like filters at 610/550/465 nm in display primaries: the spectral rung's views equal
-    the prototype rung's (same elements; the spectral calibration then measures each channel at
-    its one wavelength, so the drive levels agree too) to float32 precision."""
+    """Delta-like filters at 610/550/465 nm in display primaries, same drive levels: the spectral
+    rung's views equal the prototype rung's (same elements) to float32 precision."""
     display = lfsim.Display.prototype().crop(16, 10)
     params = StackParams(stack=LCDStack(**SMALL))
     eyes = np.array([[0.0, 0.0, 0.6], [0.25, 0.1, 0.5]])
     front = rng.uniform(0.05, 1, (2, 10, 16, 3)).astype(np.float32)
     rear = rng.uniform(0.05, 1, (2, 10, 16, 3)).astype(np.float32)
     ref = simulate((front, rear), eyes, display, model="prototype", params=params, backend="numpy")
-    for calibration in ("spectral", "3-wavelength"):
-        got = polarized_views(front, rear, display, eyes, params, model=_delta_model(calibration), backend="numpy")
-        np.testing.assert_allclose(got, ref, rtol=2e-5, atol=2e-6)
+    got = polarized_views(front, rear, display, eyes, params, model=_delta_model("3-wavelength"), backend="numpy")
+    np.testing.assert_allclose(got, ref, rtol=2e-5, atol=2e-6)
+    # the photometer calibration sees the rear layer through the front one (the 3-wavelength one
+    # does not): at one wavelength per channel that moves a few levels by one step at most
+    got = polarized_views(front, rear, display, eyes, params, model=_delta_model("spectral"), backend="numpy")
+    print("max |spectral-calibrated - prototype| =", float(np.abs(got - ref).max()))
+    np.testing.assert_allclose(got, ref, atol=0.03)
+    assert np.median(np.abs(got - ref)) < 1e-4
 
 
 def test_spectral_rung_through_simulate_white_and_backends(rng):
@@ -161,3 +165,25 @@ def test_spectral_model_rejects_bad_fields():
         SpectralModel(backlight="LED-Z9").backlight_values()
     with pytest.raises(ValueError, match="angles_deg"):
         white_point_xy([90.0])
+
+
+def test_spectral_calibration_linearises_each_channels_luminance():
+    """The rear layer of each channel alone, through the spectral (photometer) calibration: its
+    on-axis luminance Y (direct evaluation at the drive codes, no tables) is the mask value to
+    1.5 % (8-bit steps); the 3-wavelength levels miss blue by 3 %."""
+    from lfsim.stack.spectral import calibrated_levels, gaussian_filters, patch_xyz
+
+    stack = LCDStack(levels=64, grid=3, max_angle_deg=40.0)
+    F = gaussian_filters(SpectralModel().grid)
+    masks = np.array([[0.5] * 3, [0.7071] * 3, [1.0] * 3], dtype=np.float32)
+    errs = {}
+    for calibration in ("spectral", "3-wavelength"):
+        for c in range(3):
+            f = np.zeros_like(F)
+            f[c] = F[c]                                      # channel c's light only
+            m = SpectralModel(filters=tuple(map(tuple, f)), calibration=calibration)
+            lf, lg = calibrated_levels(stack, m, np.ones_like(masks)[None], masks[None])
+            Y = patch_xyz(stack, m, lf[0] / 255, lg[0] / 255, [0.0], [0.0])[:, 0, 1]
+            errs[calibration, c] = np.abs(Y[:2] / Y[2] - masks[:2, c]).max()
+    assert max(errs["spectral", c] for c in range(3)) < 0.015, errs
+    assert errs["3-wavelength", 2] > 0.02, errs

@@ -438,7 +438,9 @@ def spectral_responses(stack: LCDStack, model: SpectralModel, bit_depth: int = 8
     Like :func:`lfsim.stack.panel_calibration.on_axis_responses` (same envelopes, front layer
     with the rear at its brightest level, codes interpolated linearly between the stack's
     tabulated ``levels``), but channel c's response is ``Σ_λ ȳ-weight W[c, λ, 1] T(λ)``: what a
-    photometer behind channel c's filter measures. Returns ``{"rear": (3, K), "front": (3, K)}``.
+    photometer in front of the stack measures for channel c (the rear layer seen through the
+    front one at its brightest level: over a band the front's white is not a constant factor).
+    Returns ``{"rear": (3, K), "front": (3, K)}``.
     """
     K = 2 ** int(bit_depth)
     codes = stack.codes()
@@ -454,12 +456,14 @@ def spectral_responses(stack: LCDStack, model: SpectralModel, bit_depth: int = 8
     out = {"rear": np.empty((3, K)), "front": np.empty((3, K))}
     for c in range(3):
         wy = W[c, idx, 1][:, None]
-        tr = np.sum(wy * (r[..., 0] + r[..., 1]), axis=0)
-        best = int(np.argmax(tr))
+        best = int(np.argmax(np.sum(wy * (r[..., 0] + r[..., 1]), axis=0)))
         tf = np.sum(wy * dot4(fr, r[:, best][:, None]), axis=0)
+        # the rear layer as a photometer sees it: through the front layer at its brightest level
+        tr = np.sum(wy * dot4(fr[:, int(np.argmax(tf))][:, None], r), axis=0)
         for name, t in (("rear", tr), ("front", tf)):
             env = np.maximum.accumulate(t)
-            out[name][c] = env / env[-1]
+            # a channel that passes no light (zero filter): any monotone response will do
+            out[name][c] = env / env[-1] if env[-1] > 0 else np.linspace(0.0, 1.0, K)
     return out
 
 
