@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import sys
 import time
 from dataclasses import replace
@@ -43,7 +42,8 @@ from lfsim.metrics.color_difference import delta_e2000_map
 from lfsim.stack import LCDStack, stack_tables
 from lfsim.stack.panel import dot4
 from lfsim.stack.panel_calibration import drive_levels, on_axis_responses
-from lfsim.stack.spectral import SpectralModel, _primaries, _to_rgb, calibrated_levels, patch_rgb, white_point_xy
+from lfsim.stack.spectral import (SpectralModel, calibrated_levels, display_primaries, patch_rgb, white_point_xy,
+                                  xyz_to_rgb)
 
 OUT = Path(__file__).resolve().parent
 ANGLES = (0.0, 15.0, 30.0, 45.0, 60.0)
@@ -92,7 +92,7 @@ def main() -> int:
     swcodes = (swf[0] / (K - 1), swr[0] / (K - 1))
     ef, er = calibrated_levels(stack, e7, m[None], m[None])
     ewf, ewr = calibrated_levels(stack, e7, one, one)
-    white, prim = _primaries(stack, model, swcodes)
+    white, prim = display_primaries(stack, model, swcodes)
     rows, per_dir = [], {}
     for dname, sign in DIRECTIONS:
         s = sign * np.sin(np.radians(ANGLES))
@@ -104,7 +104,7 @@ def main() -> int:
                             white_codes=(ewf[0] / (K - 1), ewr[0] / (K - 1))) * fall
         cheap = rgb3(stack, fcodes, rcodes, *wcodes, kx, ky) * fall
         xyz_cheap = np.einsum("ck,pdc->pdk", prim, cheap)                  # through the display primaries
-        cheap_p = _to_rgb(xyz_cheap, white, prim, "srgb")
+        cheap_p = xyz_to_rgb(xyz_cheap, white, prim, "srgb")
         xy = white_point_xy(sign * np.asarray(ANGLES), direction="horizontal" if dname == "horizontal"
                             else "vertical", stack=stack, model=model)
         de = {k: delta_e2000_map(v[None], ref[None])[0][0] for k, v, ref in

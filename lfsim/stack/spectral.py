@@ -50,7 +50,8 @@ from .tn_cell import TNCell
 
 __all__ = ["SpectralModel", "DispersiveTNCell", "E7_CAUCHY", "extended_cauchy", "check_spectrum",
            "gaussian_filters", "backlight_spd", "spectral_stack", "patch_rgb", "patch_xyz",
-           "white_point_xy", "polarized_views", "spectral_responses", "calibrated_levels", "white_levels", "CIE_RANGE_NM", "DEFAULT_FILTERS"]
+           "white_point_xy", "polarized_views", "spectral_responses", "calibrated_levels", "white_levels",
+           "display_primaries", "xyz_to_rgb", "CIE_RANGE_NM", "DEFAULT_FILTERS"]
 
 #: Wavelength range of the CIE 1931 colour matching functions, nm (CIE 015:2018).
 CIE_RANGE_NM = (360.0, 830.0)
@@ -393,6 +394,18 @@ def _patch_xyz_weights(stack, model, W, fc, rc, kx, ky):
         T = dot4(front[:, fi[:, c]], rear[:, ri[:, c]])
         out += np.einsum("lpd,lk->pdk", T, W[c, idx])
     return out
+
+
+def display_primaries(stack: LCDStack, model: SpectralModel, white_codes=None):
+    """On-axis ``(white XYZ (3,), primaries XYZ (3, 3))`` (rows R, G, B) at ``white_codes``
+    (``(front (3,), rear (3,))``, default all 1); the unit of :func:`xyz_to_rgb`."""
+    return _primaries(stack, model, white_codes)
+
+
+def xyz_to_rgb(xyz, white_xyz, primaries_xyz, output: str = "srgb") -> np.ndarray:
+    """Linear RGB of XYZ ``(..., 3)`` with on-axis white → (1, 1, 1) (``output`` as in
+    :class:`SpectralModel`; white and primaries from :func:`display_primaries`)."""
+    return _to_rgb(np.asarray(xyz, dtype=np.float64), white_xyz, primaries_xyz, output)
 
 
 def white_point_xy(angles_deg, *, direction: str = "horizontal", stack: LCDStack | None = None,
