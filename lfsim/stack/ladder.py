@@ -11,7 +11,7 @@ rung           what it models                                                   
                colour), 8-bit drive with on-axis calibration, backlight cos^m falloff
 ``prototype``  tn + backlight non-uniformity + diffuser (blur, depolarization) +           ~1.3×
                front-panel misalignment + LC temporal response
-``spectral``   prototype with the optics integrated over the backlight spectrum, colour   ~50×
+``spectral``   prototype with the optics integrated over the backlight spectrum, colour   ~40×
                filters and CIE 1931 (:mod:`lfsim.stack.spectral`)
 =============  =======================================================================  ==========
 
@@ -211,7 +211,7 @@ def rung_report(masks, eyes, display: Display, *, targets=None, beta: float | No
     (per view), "mean_brightness"}}, "reference": reference}``
     """
     eyes = check_eyes(eyes)
-    if rungs is None:                                # every rung but the ~40x dearer spectral one
+    if rungs is None:                                # every rung but the ~30x dearer spectral one
         rungs = tuple(r for r in RUNGS if r != "spectral")
     if beta is None:
         beta = float(getattr(masks, "beta", 1.0))

@@ -75,7 +75,7 @@ RUNG_REGISTRY = {r.name: r for r in (
     Rung("prototype", "tn + backlight non-uniformity, diffuser, front-panel misalignment, LC temporal "
                       "response (and sub-pixel stripes if asked)", 1.3, True, elements=PROTOTYPE_ELEMENTS),
     Rung("spectral", "prototype elements with spectral optics: LED backlight SPD x colour filters x TN stack "
-                     "per wavelength (400-700 nm), CIE 1931 -> linear sRGB (lfsim.stack.spectral)", 50.0, True,
+                     "per wavelength (400-700 nm), CIE 1931 -> linear sRGB (lfsim.stack.spectral)", 40.0, True,
          elements=PROTOTYPE_ELEMENTS - {"stripes"}),
 )}
 #: Rung names from cheapest to most complete.
