@@ -78,13 +78,16 @@ def test_white_point_of_a_spectrally_flat_stack_is_backlight_times_filters():
 
 
 def test_white_point_shifts_off_axis_in_the_tn_stack():
-    """The real stack's white moves off-axis (vertical more than horizontal at 45°)."""
+    """The real stack's white moves off-axis; left/right nearly symmetric (rubbing at 45°, the
+    mid-plane director in the vertical plane), above/below not (a TN panel's vertical asymmetry)."""
     stack = LCDStack(**SMALL)
-    xy_h = white_point_xy([0.0, 30.0], stack=stack)
-    xy_v = white_point_xy([0.0, 30.0], direction="vertical", stack=stack)
-    assert xy_h.shape == (2, 2) and np.allclose(xy_h[0], xy_v[0])
+    xy_h = white_point_xy([0.0, 30.0, -30.0], stack=stack)
+    xy_v = white_point_xy([0.0, 30.0, -30.0], direction="vertical", stack=stack)
+    assert xy_h.shape == (3, 2) and np.allclose(xy_h[0], xy_v[0])
     assert np.all((xy_h > 0.15) & (xy_h < 0.45))
     assert np.linalg.norm(xy_h[1] - xy_h[0]) > 1e-3 and np.linalg.norm(xy_v[1] - xy_v[0]) > 1e-3
+    assert np.abs(xy_h[1] - xy_h[2]).max() < 0.2 * np.abs(xy_h[1] - xy_h[0]).max()
+    assert np.abs(xy_v[1] - xy_v[2]).max() > 0.3 * np.abs(xy_v[1] - xy_v[0]).max()
 
 
 # ----------------------------------------------------------------------------------- normalisation
