@@ -190,7 +190,7 @@ def test_sampler_reports_every_pass(rng):
     def rp(n, seed):
         return truth + np.random.default_rng(seed).normal(0, 0.05 / math.sqrt(n), truth.shape)
     seen = []
-    s = RenderSettings("direct", spp_start=16, max_spp=4096, noise_target_db=40.0)
+    s = RenderSettings("direct", spp_start=16, max_spp=4096, noise_target_db=40.0, schedule="doubling")
     _, st = render_adaptive(rp, s, pixels=96 * 96, on_pass=seen.append)
     # σ = 0.05: 16 spp give 10·log10(16/0.0025) = 38.1 dB < 40, 32 spp give 41.1 dB: two rounds,
     # one pass each (96² px × 8 spp is far below MAX_LANES)

@@ -48,7 +48,7 @@ def synthetic_pass(truth, sigma):
 def test_adaptive_sampling_stops_at_first_doubling_meeting_the_target(rng, sigma, target, expect):
     truth = rng.uniform(0, 1, (96, 96, 3))
     rp, seen = synthetic_pass(truth, sigma)
-    s = RenderSettings("direct", spp_start=16, max_spp=4096, noise_target_db=target)
+    s = RenderSettings("direct", spp_start=16, max_spp=4096, noise_target_db=target, schedule="doubling")
     img, st = render_adaptive(rp, s, pixels=96 * 96)
     # noise of the mean of n samples: σ²/n → PSNR = 10·log10(n/σ²); first n = 16·2^k meeting it
     assert st.spp == expect
@@ -62,7 +62,7 @@ def test_adaptive_sampling_stops_at_first_doubling_meeting_the_target(rng, sigma
 def test_adaptive_sampling_respects_max_spp_and_fixed_spp(rng):
     truth = rng.uniform(0, 1, (64, 64, 3))
     rp, _ = synthetic_pass(truth, 0.5)
-    _, st = render_adaptive(rp, RenderSettings("direct", spp_start=8, max_spp=64, noise_target_db=60), pixels=64 * 64)
+    _, st = render_adaptive(rp, RenderSettings("direct", spp_start=8, max_spp=64, noise_target_db=60, schedule="doubling"), pixels=64 * 64)
     assert st.spp == 64 and st.noise_psnr_db < 60
     rp, seen = synthetic_pass(truth, 0.5)
     _, st = render_adaptive(rp, RenderSettings("direct", spp=7), pixels=64 * 64)

@@ -7,9 +7,24 @@ and independent, the mean-squared noise of that view is estimated by
     MSE ≈ mean((A − B)²) / 4        (over pixels and channels)
 
 and reported as a PSNR against peak 1, ``10·log10(1 / MSE)`` dB (the views are linear and the
-scenes are lit so that white is about 1). Adaptive sampling renders ``spp_start`` samples, then
-doubles the count (adding as many new samples to each half as it already holds, so nothing is
-thrown away) until the estimate reaches the target or ``max_spp`` is reached.
+scenes are lit so that white is about 1). Adaptive sampling renders ``spp_start`` samples first,
+then adds samples to both halves (nothing is thrown away) until the estimate reaches the target
+or ``max_spp`` is reached, on one of two schedules (``RenderSettings.schedule``):
+
+``"exact"`` (default)
+    Monte Carlo noise variance falls as 1/spp (independent samples), so from a round of ``s``
+    samples with measured ``MSE_s`` the count that meets the target ``MSE_t = 10^(−dB/10)`` is
+    ``s·MSE_s/MSE_t``. The schedule renders ``⌈SAFETY_MARGIN · s·MSE_s/MSE_t⌉`` (rounded up to
+    even) in one go and, should the estimate still fall short, predicts again from all samples so
+    far (a top-up round). :data:`SAFETY_MARGIN` = 1.1 (0.41 dB): the MSE estimate of one round
+    is a mean over ``n = 3·H·W`` squared differences, relative spread ``√(2/n)`` for Gaussian
+    noise (2.9 % at 32×24, 0.4 % at 480×270), and heavy-tailed path-tracing noise (rare bright
+    paths a low-spp round under-samples) reads low at ``spp_start``; a 10 % margin covers 3σ of
+    the first at the smallest test size and the top-up round catches the rest. The spp is 1.1×
+    the minimum (plus rounding) where doubling overshoots by up to 2×.
+``"doubling"``
+    Double the count (add as many samples to each half as it holds) until the target is met:
+    the schedule before issue 13, kept to compare and for its cache keys.
 
 Large frames are split into passes of at most :data:`MAX_LANES` samples so the LLVM backend's
 wavefront fits in memory.
@@ -25,10 +40,39 @@ import numpy as np
 
 from .settings import RenderSettings
 
-__all__ = ["noise_psnr_db", "render_halves", "render_adaptive", "ViewStats", "MAX_LANES"]
+__all__ = ["noise_psnr_db", "render_halves", "render_adaptive", "ViewStats", "MAX_LANES", "SAFETY_MARGIN",
+           "predict_spp"]
 
 #: Most samples (pixels × spp) rendered in one Mitsuba pass.
 MAX_LANES = 1 << 21
+#: Factor on the predicted spp of the exact schedule (module docstring: why 1.1).
+SAFETY_MARGIN = 1.1
+#: Top-up rounds of the exact schedule after the predicted one, at most.
+MAX_TOPUPS = 4
+
+
+def predict_spp(spp: int, noise_psnr_db: float, target_db: float, *, margin: float = SAFETY_MARGIN) -> int:
+    """Total spp (even) predicted to reach ``target_db`` from ``spp`` samples measuring ``noise_psnr_db``.
+
+    Parameters
+    ----------
+    spp : int
+        Samples per pixel so far (both halves).
+    noise_psnr_db, target_db : float
+        Measured and wanted noise PSNR, dB (peak 1).
+    margin : float
+        Safety factor on the prediction (>= 1).
+
+    Returns
+    -------
+    int
+        ``⌈margin · spp · 10^((target − measured)/10)⌉`` rounded up to even, and at least
+        ``spp + 2`` (variance ∝ 1/spp: ``MSE_s/MSE_t = 10^((target − measured)/10)``).
+    """
+    ratio = 10.0 ** ((float(target_db) - float(noise_psnr_db)) / 10.0)
+    need = math.ceil(margin * spp * ratio - 1e-9)
+    need += need % 2
+    return max(int(need), int(spp) + 2)
 
 
 def noise_psnr_db(a: np.ndarray, b: np.ndarray, peak: float = 1.0) -> float:
@@ -63,10 +107,19 @@ class ViewStats:
     passes: int
     time_s: float
     nonfinite: int = 0
+    #: The noise target (dB) the view was rendered to; None for a fixed spp.
+    noise_target_db: float | None = None
+    #: Samples of the first round and the total the exact schedule predicted from it (None: not predicted).
+    spp_first: int | None = None
+    spp_predicted: int | None = None
+    #: "exact", "doubling" or "fixed".
+    schedule: str = "fixed"
 
     def to_dict(self) -> dict:
         return {"spp": self.spp,
                 "noise_psnr_db": None if math.isinf(self.noise_psnr_db) else round(self.noise_psnr_db, 3),
+                "noise_target_db": self.noise_target_db, "schedule": self.schedule,
+                "spp_first": self.spp_first, "spp_predicted": self.spp_predicted,
                 "passes": self.passes, "time_s": round(self.time_s, 4), "nonfinite": self.nonfinite}
 
 
@@ -161,9 +214,10 @@ def render_adaptive(render_pass, settings: RenderSettings, *, pixels: int,
         render_halves(clean_pass, n, halves, lanes_per_spp=pixels, seed_base=seed_base, pass_counter=counter,
                       on_pass=None if on_pass is None else report)
 
+    first = predicted = None
     if settings.spp is not None:
         add(settings.spp // 2)
-    else:
+    elif settings.schedule == "doubling":
         add(max(1, settings.spp_start // 2))
         while True:
             psnr = noise_psnr_db(halves[0].mean, halves[1].mean)
@@ -172,8 +226,27 @@ def render_adaptive(render_pass, settings: RenderSettings, *, pixels: int,
             if psnr >= settings.noise_target_db or 2 * total > settings.max_spp:
                 break
             add(halves[0].n)                 # double the total sample count
+    else:                                    # exact: predict from the measured variance
+        add(max(1, settings.spp_start // 2))
+        first = 2 * halves[0].n
+        for _ in range(1 + MAX_TOPUPS):
+            psnr = noise_psnr_db(halves[0].mean, halves[1].mean)
+            state["noise_psnr_db"] = None if math.isinf(psnr) else psnr
+            total = 2 * halves[0].n
+            if psnr >= settings.noise_target_db or total >= settings.max_spp:
+                break
+            need = min(predict_spp(total, psnr, settings.noise_target_db), settings.max_spp - settings.max_spp % 2)
+            if predicted is None:
+                predicted = need
+            if need <= total:
+                break
+            add((need - total) // 2)
     a, b = halves[0].mean, halves[1].mean
     psnr = noise_psnr_db(a, b)
     img = np.maximum(0.5 * (a + b), 0.0).astype(np.float32)
+    adaptive = settings.spp is None
     return img, ViewStats(spp=2 * halves[0].n, noise_psnr_db=psnr, passes=counter[0],
-                          time_s=time.perf_counter() - t0, nonfinite=nonfinite[0])
+                          time_s=time.perf_counter() - t0, nonfinite=nonfinite[0],
+                          noise_target_db=float(settings.noise_target_db) if adaptive else None,
+                          spp_first=first, spp_predicted=predicted,
+                          schedule=settings.schedule if adaptive else "fixed")

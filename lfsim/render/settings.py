@@ -17,8 +17,10 @@ transmission (dielectric glass) or null (masks)         ``path``     12         
 
 The path tracer uses Russian roulette from depth :data:`RR_DEPTH` on (unbiased; its extra
 variance is part of what the half-render noise estimate measures). Sampling is adaptive by default
-(:mod:`lfsim.render.sampling`): start at ``spp_start`` samples per pixel and double until the
-estimated noise PSNR reaches ``noise_target_db`` or ``max_spp`` is reached; a fixed ``spp``
+(:mod:`lfsim.render.sampling`): render ``spp_start`` samples per pixel, predict from their
+measured noise the sample count that reaches ``noise_target_db`` (render noise falls as 1/spp)
+and render that (``schedule="exact"``, the default), or double until the target is met
+(``schedule="doubling"``, the schedule before issue 13); ``max_spp`` caps both. A fixed ``spp``
 turns adaptation off (the noise is still measured and reported).
 """
 
@@ -38,6 +40,8 @@ __all__ = [
     "RR_DEPTH",
     "DEPTH_TRANSMISSION",
     "DEPTH_SPECULAR",
+    "SCHEDULES",
+    "DEFAULT_SCHEDULE",
 ]
 
 #: Default noise target: PSNR of the render noise against peak 1 (std ≈ 0.01 of white).
@@ -53,6 +57,10 @@ DEPTH_TRANSMISSION = 12
 DEPTH_SPECULAR = 4
 #: Integrators a caller may force.
 INTEGRATORS = ("direct", "path")
+#: Adaptive sample schedules (:func:`lfsim.render.sampling.render_adaptive`): ``"exact"``
+#: predicts the final spp from the first round's measured noise, ``"doubling"`` doubles.
+SCHEDULES = ("exact", "doubling")
+DEFAULT_SCHEDULE = "exact"
 
 
 @dataclass(frozen=True)
@@ -70,6 +78,9 @@ class RenderSettings:
         Adaptive sampling: first round and ceiling, samples per pixel.
     noise_target_db : float
         Adaptive sampling stops once the estimated noise PSNR (peak 1) reaches this, dB.
+    schedule : {'exact', 'doubling'}
+        Adaptive sampling: predict the spp that meets the target from the first round
+        (``"exact"``) or double until it is met (``"doubling"``); ignored with a fixed ``spp``.
     seed : int
         Base seed; each view derives its own pass seeds from it and its cache key
         (uncorrelated noise across views).
@@ -85,6 +96,7 @@ class RenderSettings:
     noise_target_db: float = DEFAULT_NOISE_TARGET_DB
     seed: int = 0
     reason: str = ""
+    schedule: str = DEFAULT_SCHEDULE
 
     def __post_init__(self):
         if self.integrator not in INTEGRATORS:
@@ -99,6 +111,8 @@ class RenderSettings:
             raise ValueError(f"max_spp must be an integer >= spp_start={self.spp_start}, got {self.max_spp!r}")
         if not math.isfinite(self.noise_target_db) or self.noise_target_db <= 0:
             raise ValueError(f"noise_target_db must be a positive number of dB, got {self.noise_target_db!r}")
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"schedule must be one of {SCHEDULES}, got {self.schedule!r}")
         if self.spp is not None and self.spp % 2:
             object.__setattr__(self, "spp", int(self.spp) + 1)   # two equal halves
 
@@ -117,8 +131,16 @@ class RenderSettings:
         return asdict(self)
 
     def cache_dict(self) -> dict:
+        """The sampling part of a view's cache key.
+
+        ``schedule`` enters only for ``"exact"``: keys of fixed-spp renders and of the
+        doubling schedule are those of the releases before the schedule existed (same pixels),
+        an exact-schedule render gets its own key (different sample count, different pixels).
+        """
         d = self.to_dict()
         d.pop("reason")
+        if self.spp is not None or self.schedule == "doubling":
+            d.pop("schedule")
         if self.spp is not None:           # fixed spp: the adaptive knobs do not matter
             d.pop("spp_start"), d.pop("max_spp"), d.pop("noise_target_db")
         return d
@@ -157,7 +179,8 @@ def analyse_scene(scene) -> dict:
 
 def choose_settings(scene, *, integrator: str | None = None, max_depth: int | None = None,
                     spp: int | None = None, spp_start: int | None = None, max_spp: int | None = None,
-                    noise_target_db: float | None = None, seed: int = 0) -> RenderSettings:
+                    noise_target_db: float | None = None, seed: int = 0,
+                    schedule: str | None = None) -> RenderSettings:
     """Pick the integrator and sampling for a loaded Mitsuba scene (rules in the module docstring).
 
     ``integrator``/``max_depth`` force a choice; the other arguments default to the module
@@ -194,4 +217,4 @@ def choose_settings(scene, *, integrator: str | None = None, max_depth: int | No
         spp_start=start,
         max_spp=max(start, DEFAULT_MAX_SPP) if max_spp is None else int(max_spp),
         noise_target_db=DEFAULT_NOISE_TARGET_DB if noise_target_db is None else float(noise_target_db),
-        seed=int(seed), reason=reason)
+        seed=int(seed), reason=reason, schedule=DEFAULT_SCHEDULE if schedule is None else schedule)

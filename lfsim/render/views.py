@@ -122,8 +122,12 @@ class RenderInfo:
     settings : RenderSettings
     variant, mitsuba_version : str
     views : list of dict
-        Per view: ``eye_m``, ``spp``, ``noise_psnr_db`` (None: identical halves), ``passes``,
-        ``time_s`` (render time; 0 for a cache hit), ``cached``, ``key``.
+        Per view: ``eye_m``, ``spp`` (rendered, both halves), ``noise_psnr_db`` (reached noise
+        PSNR, dB, peak 1, whole window; None: identical halves), ``noise_target_db`` (targeted,
+        None for a fixed spp), ``schedule`` (``"exact"``, ``"doubling"`` or ``"fixed"``),
+        ``spp_first`` and ``spp_predicted`` (exact schedule: the first round and the total
+        predicted from it), ``passes``, ``time_s`` (render time; 0 for a cache hit),
+        ``cached``, ``key``.
     time_s : float
         Wall time of the call.
     """
@@ -146,6 +150,19 @@ class RenderInfo:
         return min(vals) if vals else math.nan
 
     @property
+    def target_noise_psnr_db(self) -> float:
+        """Noise PSNR of the views pooled over all of them, dB: ``10·log10(1/mean_i MSE_i)``.
+
+        ``MSE_i = 10^(−noise_psnr_db_i/10)`` is view i's half-render estimate (whole window,
+        peak 1); inf if every view was noise-free, NaN without views.
+        """
+        vals = [v["noise_psnr_db"] for v in self.views]
+        if not vals:
+            return math.nan
+        mse = sum(0.0 if x is None else 10.0 ** (-float(x) / 10.0) for x in vals) / len(vals)
+        return math.inf if mse == 0.0 else -10.0 * math.log10(mse)
+
+    @property
     def spp(self) -> list[int]:
         return [v["spp"] for v in self.views]
 
@@ -156,6 +173,7 @@ class RenderInfo:
     def to_meta(self) -> dict:
         """JSON-ready dict for :func:`lfsim.io.save_views` ``meta``."""
         worst = self.noise_psnr_db
+        pooled = self.target_noise_psnr_db
         return {
             "renderer": "mitsuba3",
             "scene": self.scene, "scene_name": self.scene_name, "scene_digest": self.scene_digest,
@@ -163,8 +181,11 @@ class RenderInfo:
             "settings": self.settings.to_dict(),
             "variant": self.variant, "mitsuba_version": self.mitsuba_version,
             "noise_psnr_db_min": None if not math.isfinite(worst) else round(worst, 3),
+            "target_noise_psnr_db": None if not math.isfinite(pooled) else round(pooled, 3),
+            "noise_target_db": None if self.settings.spp is not None else float(self.settings.noise_target_db),
             "noise_peak": 1.0,
-            "views": [{k: v[k] for k in ("eye_m", "spp", "noise_psnr_db", "passes", "time_s", "cached")}
+            "views": [{**{k: v[k] for k in ("eye_m", "spp", "noise_psnr_db", "passes", "time_s", "cached")},
+                       **{k: v.get(k) for k in ("noise_target_db", "schedule", "spp_first", "spp_predicted")}}
                       for v in self.views],
             "time_s": round(self.time_s, 3),
         }
@@ -184,7 +205,7 @@ def render_views(scene, eyes, display: Display, *, spp: int | None = None, param
                  noise_target_db: float | None = None, max_spp: int | None = None,
                  spp_start: int | None = None, integrator: str | None = None,
                  max_depth: int | None = None, seed: int = 0, variant: str | None = None,
-                 cache=True, progress=None, return_info: bool = False):
+                 cache=True, progress=None, return_info: bool = False, schedule: str | None = None):
     """Render the target view of ``scene`` from each eye point on ``display``'s pixel grid.
 
     Parameters
@@ -216,6 +237,9 @@ def render_views(scene, eyes, display: Display, *, spp: int | None = None, param
         ``progress(done, total, view_record)`` after each view. ``None``/``False``: silent.
     return_info : bool
         Also return the :class:`RenderInfo` report.
+    schedule : {"exact", "doubling"}, optional
+        Adaptive sample schedule (default ``"exact"``: predict the spp that meets the noise
+        target from the first round, :mod:`lfsim.render.sampling`).
 
     Returns
     -------
@@ -260,7 +284,7 @@ def render_views(scene, eyes, display: Display, *, spp: int | None = None, param
                       "every view renders black and any PSNR against these views is meaningless")
     settings = choose_settings(mscene, integrator=integrator, max_depth=max_depth, spp=spp,
                                spp_start=spp_start, max_spp=max_spp, noise_target_db=noise_target_db,
-                               seed=seed)
+                               seed=seed, schedule=schedule)
     store = _cache_arg(cache)
     info = RenderInfo(scene=str(sf.path), scene_name=sf.name, scene_digest=sf.digest(), params=merged,
                       settings=settings, variant=variant, mitsuba_version=mi.__version__)
