@@ -1,5 +1,5 @@
 """``lfsim simulate MASKS (--eye-cm X,Y,Z ... | --viewer-cm X,Y,Z | --camera-cm X,Y,Z) [--model RUNG]
-[--target VIEWS] --out PERCEIVED [--metrics JSON]``: masks → perceived views through the stack;
+[--target VIEWS] [--reference REF] --out PERCEIVED [--metrics JSON]``: masks → perceived views through the stack;
 ``lfsim simulate --replay RECORDING [--model RUNG] [--metrics JSON]``: re-simulate a recorded live
 session (:func:`lfsim.evaluation.replay.replay`) at the true eye positions and print its summary.
 
@@ -9,7 +9,10 @@ also scores them: PSNR per view of ``perceived/β`` against the targets over con
 (β from the mask file); with only ``--target`` the views are simulated at the targets' own eyes.
 ``--compare`` adds, per rung, the PSNR and its change (:func:`lfsim.stack.rung_report`); a
 views file holds one rung, so with ``--compare`` ``--out`` is optional and, if given, needs an
-explicit ``--model RUNG`` (the rung it holds). No output may be one of the inputs
+explicit ``--model RUNG`` (the rung it holds). ``--reference REF`` also scores the simulated
+views against a views file that is not the factorization input (without eye options or
+``--target``, at REF's eyes): :func:`lfsim.commands.evaluate.score_against_reference`, with the
+noise-corrected PSNR when ``--target`` and REF are both noisy renders. No output may be one of the inputs
 (:func:`lfsim.commands._args.check_outputs`, checked before any work).
 """
 
@@ -47,6 +50,9 @@ def add_parser(subparsers):
                    help="implementation of the polarized rungs: Dr.Jit CPU (llvm, default), GPU (cuda) "
                         "or the numpy reference")
     p.add_argument("--target", metavar="VIEWS", help="target views to score against (and their eyes)")
+    from .evaluate import add_reference_flag
+
+    add_reference_flag(p)
     p.add_argument("--out", "-o", metavar="PERCEIVED",
                    help="output views file (.exr) of the --model rung; required unless --replay or --compare")
     add_metrics_flag(p, "PSNR per view and settings (with --replay: the per-frame report)")
@@ -109,6 +115,8 @@ def run(args) -> int:
     from ._args import check_outputs
 
     if args.replay is not None:
+        if getattr(args, "reference", None) is not None:
+            raise ValueError("--replay RECORDING takes no --reference (the recording re-creates its targets)")
         check_outputs({"RECORDING": args.replay}, {"--metrics": args.metrics})
         return _replay(args)
     if args.masks is None:
@@ -124,7 +132,8 @@ def run(args) -> int:
                              "goes to the console and --metrics)")
     elif args.out is None:
         raise ValueError("--out PERCEIVED is required (the views file to write; only --compare goes without)")
-    check_outputs({"MASKS": args.masks, "--target": args.target}, {"--out": args.out, "--metrics": args.metrics})
+    check_outputs({"MASKS": args.masks, "--target": args.target, "--reference": args.reference},
+                  {"--out": args.out, "--metrics": args.metrics})
     if args.model is None:
         args.model = DEFAULT_RUNG
     masks = load_masks(args.masks)
@@ -134,7 +143,15 @@ def run(args) -> int:
         if t_display.shape != masks.display.shape:
             raise ValueError(f"--target {args.target}: views are {t_display.width}x{t_display.height} but the "
                              f"masks are for {masks.display.width}x{masks.display.height}")
-    eyes = _eyes(args, t_eyes)
+    ref = ref_eyes = None
+    if args.reference:                                   # --reference: loaded and checked before simulating
+        ref, ref_eyes, ref_display = load_views(args.reference)
+    eyes = _eyes(args, t_eyes if t_eyes is not None else ref_eyes)
+    if ref is not None:
+        from .evaluate import check_reference
+
+        check_reference(ref, ref_eyes, ref_display, eyes, masks.display, source=f"--reference {args.reference}",
+                        targets=targets)
     if targets is not None and (eyes.shape != t_eyes.shape or not np.allclose(eyes, t_eyes)):
         raise ValueError("--target views were rendered for other eye points than the ones simulated; "
                          "drop the eye options to simulate at the targets' eyes")
@@ -171,6 +188,16 @@ def run(args) -> int:
             record["rungs"] = rep["rungs"]
             for name, r in rep["rungs"].items():
                 say(f"rung {name:9s}: {np.mean(r['psnr_target_db']):6.2f} dB, {r['seconds']:.2f} s")
+    if ref is not None:
+        from ..io import read_views_meta
+        from .evaluate import format_reference, score_against_reference
+
+        record["reference"] = {"file": str(args.reference), **score_against_reference(
+            views, targets, ref, eyes, masks.display, masks.beta,
+            targets_meta=None if targets is None else read_views_meta(args.target).get("meta"),
+            reference_meta=read_views_meta(args.reference).get("meta"))}
+        for line in format_reference(record["reference"]).splitlines():
+            say(line)
     if args.metrics:
         write_metrics(args.metrics, record)
     return 0
