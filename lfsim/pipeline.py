@@ -5,11 +5,21 @@ prototype panel, factorizes them into T front/rear masks (Dr.Jit core), simulate
 perceive through the dual-LCD stack (default model rung), and writes to a folder:
 
 * ``targets.exr`` (views file), ``masks.exr`` (mask file), ``perceived.exr`` (views file of the
-  perceived views through the stack, ÷β), plus sRGB PNGs of targets and perceived views;
-* ``psnr.json``: PSNR per eye (ideal stack and the chosen rung), β in both conventions, the
+  perceived views through the stack, ÷β), ``reference.exr`` (an independent render of the same
+  eyes, its own seed stream, ``reference_spp_factor`` × the targets' samples per pixel), plus
+  sRGB PNGs of targets and perceived views;
+* ``psnr.json``: PSNR per eye (ideal stack and the chosen rung) against the targets
+  (``psnr_db``) and against the clean views (``clean_psnr_db``, the noise-corrected estimate
+  from targets and reference, :func:`lfsim.metrics.noise_corrected_psnr`, with its standard
+  error), the targets' own noise PSNR (``target_noise_psnr_db``), β in both conventions, the
   perceived brightness, timings of every stage and the exact setup (metrics JSON encoding,
   ``docs/formats.md``: ±inf/NaN as ``"inf"``/``"-inf"``/``"nan"``);
 * ``summary.png``: a one-page summary figure.
+
+``psnr_db`` is scored against the very targets the masks were factorized from, so it also
+counts how well the display reproduces their Monte Carlo noise and is biased upward; compare
+displays and methods on ``clean_psnr_db``. When ``psnr_db`` is near ``target_noise_psnr_db`` the
+display is limited by the render noise, not by the factorization.
 
 Every argument is checked (one-line ValueError naming it) before anything is rendered or
 written; every file is written to a temporary name and renamed, so a failure never leaves a
@@ -23,7 +33,8 @@ import math
 import time
 from pathlib import Path
 
-__all__ = ["run_demo", "DEFAULT_SCENE", "DEFAULT_CROP", "DEFAULT_HEAD_M", "OUTPUT_FILES"]
+__all__ = ["run_demo", "DEFAULT_SCENE", "DEFAULT_CROP", "DEFAULT_HEAD_M", "OUTPUT_FILES",
+           "DEFAULT_REFERENCE_SPP_FACTOR", "REFERENCE_SEED", "clean_scores"]
 
 #: The demo's scene: fine detail near the display plane, the paper's Fig. 1 scene analogue.
 DEFAULT_SCENE = "fairy"
@@ -32,8 +43,55 @@ DEFAULT_CROP = (480, 270)
 #: The demo's head centre (display frame, metres): 75 cm in front of the panel centre.
 DEFAULT_HEAD_M = (0.0, 0.0, 0.75)
 #: The files :func:`run_demo` writes into its output folder.
-OUTPUT_FILES = ("targets.exr", "masks.exr", "perceived.exr", "psnr.json", "summary.png",
+OUTPUT_FILES = ("targets.exr", "masks.exr", "perceived.exr", "reference.exr", "psnr.json", "summary.png",
                 "target_left.png", "target_right.png", "perceived_left.png", "perceived_right.png")
+#: The reference render's samples per pixel, as a multiple of the targets' (largest view): with
+#: render variance ∝ 1/spp, 2× halves the reference's noise variance (+3 dB) for about twice the
+#: targets' render time, what fits the demo's ~2 min budget on 2 cores.
+DEFAULT_REFERENCE_SPP_FACTOR = 2
+#: Base seed of the reference render (the targets use 0): its own seed stream.
+REFERENCE_SEED = 1
+
+
+def clean_scores(perceived, targets, reference, eyes, display, beta, spp_targets, spp_reference) -> dict:
+    """Noise-corrected PSNR per eye against the clean views, from targets A and reference B.
+
+    Parameters
+    ----------
+    perceived : (N, H, W, 3) float
+        Perceived views (not ÷β) of masks factorized on ``targets``.
+    targets, reference : (N, H, W, 3) float
+        The factorization input A and an independent render B of the same eyes.
+    eyes : (N, 3) float, metres
+    display : Display
+    beta : float
+    spp_targets : (N,) int
+        Samples per pixel of each target view.
+    spp_reference : int or (N,) int
+        Samples per pixel of the reference views.
+
+    Returns
+    -------
+    dict
+        ``psnr_db`` (N,), ``se_db`` (N,), ``naive_psnr_db`` (N,, against B, biased low) per view
+        over the constrained rays: view by view :func:`lfsim.metrics.noise_corrected_psnr`
+        with ``spp = (spp_A, spp_B)`` (variance ∝ 1/spp, same scene and integrator).
+    """
+    import numpy as np
+
+    from .metrics import noise_corrected_psnr
+    from .weights import tracked_weights
+
+    w = tracked_weights(eyes, display).masks
+    spp_b = np.broadcast_to(np.asarray(spp_reference), (len(eyes),))
+    out = {"psnr_db": [], "se_db": [], "naive_psnr_db": []}
+    for i in range(len(eyes)):
+        nc = noise_corrected_psnr(perceived[i:i + 1], targets[i:i + 1], reference[i:i + 1], beta=beta,
+                                  weights=w[i:i + 1], spp=(float(spp_targets[i]), float(spp_b[i])))
+        out["psnr_db"].append(nc.psnr_db)
+        out["se_db"].append(nc.se_db)
+        out["naive_psnr_db"].append(nc.naive_psnr_db)
+    return out
 
 
 def _check(rank, iterations, beta, ipd_m, spp, crop, head_m) -> None:
@@ -59,7 +117,8 @@ def _check(rank, iterations, beta, ipd_m, spp, crop, head_m) -> None:
 def run_demo(out="results/demo", *, scene: str = DEFAULT_SCENE, crop=DEFAULT_CROP, head_m=DEFAULT_HEAD_M,
              ipd_m: float = 0.065, rank: int = 4, beta: float | None = None, beta_paper: float = 0.5,
              iterations: int = 100, method: str = "exact", model: str | None = None, spp: int | None = None,
-             params: dict | None = None, log=None) -> dict:
+             params: dict | None = None, reference_spp_factor: int = DEFAULT_REFERENCE_SPP_FACTOR,
+             log=None) -> dict:
     """Render → factorize → simulate → PSNR + summary figure, written into the folder ``out``.
 
     Parameters
@@ -93,6 +152,10 @@ def run_demo(out="results/demo", *, scene: str = DEFAULT_SCENE, crop=DEFAULT_CRO
         Fixed samples per pixel of the render (default: noise-targeted).
     params : dict, optional
         Scene ``<default>`` parameters (``{"depth_offset_m": "-0.3"}``), checked before rendering.
+    reference_spp_factor : int
+        The reference render (``reference.exr``, seed :data:`REFERENCE_SEED`) gets this many
+        times the targets' samples per pixel (largest view), fixed (>= 1; default
+        :data:`DEFAULT_REFERENCE_SPP_FACTOR`).
     log : callable, optional
         ``log(message: str)`` receives one line per stage (default: silent).
 
@@ -100,7 +163,11 @@ def run_demo(out="results/demo", *, scene: str = DEFAULT_SCENE, crop=DEFAULT_CRO
     -------
     dict
         The record written to ``psnr.json`` (before its non-finite floats are encoded):
-        ``psnr_db`` per rung ``{"left", "right", "mean"}`` in dB, ``beta``, ``beta_paper``,
+        ``psnr_db`` (against the targets), ``clean_psnr_db`` (noise-corrected, against the
+        clean views), ``clean_psnr_se_db`` and ``reference_psnr_db`` (naive, against the
+        reference) per rung ``{"left", "right", "mean"}`` in dB; ``target_noise_psnr_db``
+        ``{"left", "right", "mean"}`` (the targets' render noise; ``mean`` pooled over the views'
+        MSE), ``reference`` (its spp, seed and noise), ``beta``, ``beta_paper``,
         ``seconds`` per stage, ``stages``, ``history``, the setup; plus ``files``, the paths
         written.
 
@@ -128,6 +195,8 @@ def run_demo(out="results/demo", *, scene: str = DEFAULT_SCENE, crop=DEFAULT_CRO
             raise ValueError(f"beta_paper must be a positive finite number, got {beta_paper}")
         _check(rank, iterations, 1.0, ipd_m, spp, crop, head_m)
         beta = beta_from_paper(beta_paper, rank)
+    if int(reference_spp_factor) != reference_spp_factor or reference_spp_factor < 1:
+        raise ValueError(f"reference_spp_factor must be an integer >= 1, got {reference_spp_factor}")
     else:
         _check(rank, iterations, beta, ipd_m, spp, crop, head_m)
         beta_paper = beta_to_paper(beta, rank)
@@ -177,6 +246,17 @@ def run_demo(out="results/demo", *, scene: str = DEFAULT_SCENE, crop=DEFAULT_CRO
     seconds["targets"] = time.perf_counter() - t0
     save_views(out / "targets.exr", targets, eyes, display, meta=render_info.to_meta())
 
+    # 1b. an independent reference: own seed stream, reference_spp_factor × the targets' spp -----
+    t0 = time.perf_counter()
+    ref_spp = int(reference_spp_factor) * max(render_info.spp)
+    say(f"rendering an independent reference (seed {REFERENCE_SEED}, {ref_spp} spp) ...")
+    reference, ref_info = render_views(sf, eyes, display, params=params, progress=progress, return_info=True,
+                                       spp=ref_spp, seed=REFERENCE_SEED)
+    reference = np.asarray(reference, np.float32)
+    stages.append("reference")
+    seconds["reference"] = time.perf_counter() - t0
+    save_views(out / "reference.exr", reference, eyes, display, meta=ref_info.to_meta())
+
     # 2. factorize -----------------------------------------------------------------------------
     say(f"factorizing: T = {rank}, β_paper = {beta_paper:g} (lfsim β = {beta:g}), "
         f"{iterations} iterations, method '{method}' ...")
@@ -194,6 +274,7 @@ def run_demo(out="results/demo", *, scene: str = DEFAULT_SCENE, crop=DEFAULT_CRO
     ideal = np.asarray(reconstruct(masks, eyes, display), np.float32)
     perceived = {"ideal stack": ideal / beta}
     psnr = {"ideal": score(ideal, targets, eyes, display, beta)}
+    clean = {"ideal": clean_scores(ideal, targets, reference, eyes, display, beta, render_info.spp, ref_info.spp)}
     t0 = time.perf_counter()
     from .stack import simulate
 
@@ -203,6 +284,7 @@ def run_demo(out="results/demo", *, scene: str = DEFAULT_SCENE, crop=DEFAULT_CRO
     if model != "ideal":
         perceived[f"{model} stack"] = sim / beta
         psnr[model] = score(sim, targets, eyes, display, beta)
+        clean[model] = clean_scores(sim, targets, reference, eyes, display, beta, render_info.spp, ref_info.spp)
     seconds["simulate"] = time.perf_counter() - t0
     save_views(out / "perceived.exr", np.clip(sim / beta, 0, None), eyes, display,
                meta={"what": f"perceived views through the '{model}' stack rung, divided by beta", "beta": beta})
@@ -224,17 +306,34 @@ def run_demo(out="results/demo", *, scene: str = DEFAULT_SCENE, crop=DEFAULT_CRO
     hist = {"iteration": [e["iteration"] for e in res.history],
             "psnr_db": [e["psnr_db"] for e in res.history], "energy": [e["energy"] for e in res.history],
             "seconds": [e["seconds"] for e in res.history]}
+    def per_eye(v):
+        return {"left": v[0], "right": v[1], "mean": float(np.mean(v))}
+
+    noise_v = [math.inf if v["noise_psnr_db"] is None else float(v["noise_psnr_db"]) for v in render_info.views]
     record = {
         "scene": scene, "scene_desc": scene_desc, "params": params,
         "display": display.to_dict(), "crop": [w, h], "native_pitch": True,
         "eyes_m": eyes.tolist(), "perceived_fov_deg": list(perceived_fov_deg(eyes, display)),
         "rank": rank, "beta": beta, "beta_paper": beta_paper, "iterations": iterations,
         "method": method, "model": model,
-        "psnr_db": {k: {"left": v[0], "right": v[1], "mean": float(np.mean(v))} for k, v in psnr.items()},
+        "psnr_db": {k: per_eye(v) for k, v in psnr.items()},
+        "clean_psnr_db": {k: per_eye(v["psnr_db"]) for k, v in clean.items()},
+        "clean_psnr_se_db": {k: per_eye(v["se_db"]) for k, v in clean.items()},
+        "reference_psnr_db": {k: per_eye(v["naive_psnr_db"]) for k, v in clean.items()},
+        "target_noise_psnr_db": {"left": noise_v[0], "right": noise_v[1],
+                                 "mean": render_info.target_noise_psnr_db},
+        "scored_rays": "constrained (rays through both layers of the window), linear light, peak 1",
+        "clean_estimator": ("noise-corrected PSNR against the clean views from targets A and the independent "
+                            "reference B: mean over constrained rays of (R/β − B)² − f·(A − B)², "
+                            "f = spp_A/(spp_A + spp_B) (lfsim.metrics.noise_corrected_psnr)"),
+        "reference": {"file": "reference.exr", "seed": REFERENCE_SEED, "spp": ref_spp,
+                      "spp_factor": int(reference_spp_factor),
+                      "noise_psnr_db": [v["noise_psnr_db"] for v in ref_info.views]},
         "perceived_mean": float(np.mean(sim)), "target_mean": float(np.mean(targets)),
         "seconds": seconds, "seconds_per_iteration": float(np.median(hist["seconds"])) if hist["seconds"] else None,
         "stages": stages, "history": hist,
         "render": render_info.to_meta(),
+        "reference_render": ref_info.to_meta(),
     }
     atomic_write_json(out / "psnr.json", record, allow_nonfinite=True)
     head_cm = [round(100 * float(v), 6) for v in head]
@@ -243,12 +342,19 @@ def run_demo(out="results/demo", *, scene: str = DEFAULT_SCENE, crop=DEFAULT_CRO
         f"  (pp 0.311 mm, d 3.3 cm); eyes at head {head_cm} cm, IPD {100 * ipd_m:g} cm",
         f"T = {rank}, β_paper = {beta_paper:g} → lfsim β = {beta:g} (perceived brightness)",
         f"method {method}, {iterations} iterations; stack rung '{model}'",
-        *[f"PSNR {k:>9s}: left {v[0]:.2f} dB, right {v[1]:.2f} dB" for k, v in psnr.items()],
-        f"time: targets {seconds['targets']:.1f} s, factorize {seconds['factorize']:.1f} s, "
-        f"simulate {seconds['simulate']:.1f} s",
+        f"targets' own render noise: left {noise_v[0]:.2f} dB, right {noise_v[1]:.2f} dB "
+        f"({', '.join(map(str, render_info.spp))} spp); reference {ref_spp} spp, seed {REFERENCE_SEED}",
+        "PSNR over constrained rays, linear: vs targets | clean (noise-corrected ± SE)",
+        *[f"  {k:>9s}: left {v[0]:.2f} | {clean[k]['psnr_db'][0]:.2f} ± {clean[k]['se_db'][0]:.2f} dB, "
+          f"right {v[1]:.2f} | {clean[k]['psnr_db'][1]:.2f} ± {clean[k]['se_db'][1]:.2f} dB" for k, v in psnr.items()],
+        f"time: targets {seconds['targets']:.1f} s, reference {seconds['reference']:.1f} s, "
+        f"factorize {seconds['factorize']:.1f} s, simulate {seconds['simulate']:.1f} s",
     ])
     fig, _ = plot_demo_summary(targets, masks.front, masks.rear, perceived, history=hist,
                                psnr_rows=[(f"{k} stack" if k != "ideal" else "ideal stack", v) for k, v in psnr.items()],
+                               clean_rows=[(f"{k} stack" if k != "ideal" else "ideal stack", v["psnr_db"])
+                                           for k, v in clean.items()],
+                               target_noise_db=noise_v,
                                text=text, title="lfsim demo: head-tracked dual-layer light field display")
     save_figure(fig, out / "summary", formats=("png",), dpi=110)   # PNG only (an SVG of the images is ~4 MB)
     record["files"] = [str(out / name) for name in OUTPUT_FILES]

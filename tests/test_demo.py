@@ -22,7 +22,7 @@ def test_demo_tiny(tmp_path, capsys):
                  "perceived_left.png", "target_right.png"):
         assert (out / name).stat().st_size > 100, name
     rec = json.loads((out / "psnr.json").read_text())
-    assert rec["stages"] == ["render", "factorize", "simulate"]
+    assert rec["stages"] == ["render", "reference", "factorize", "simulate"]
     assert rec["beta"] == pytest.approx(0.5 / 4) and rec["beta_paper"] == 0.5
     for rung, v in rec["psnr_db"].items():
         assert math.isfinite(v["left"]) and math.isfinite(v["right"]) and v["mean"] > 15.0, (rung, v)
@@ -46,3 +46,35 @@ def test_run_demo_library_call_writes_what_it_returns(tmp_path):
     assert rec["beta"] == 0.2 and rec["beta_paper"] == pytest.approx(0.4) and rec["rank"] == 2
     assert rec["crop"] == [32, 24] and len(rec["history"]["iteration"]) == 3
     assert any("factorizing: T = 2" in m for m in logged)
+
+
+def test_demo_reports_clean_psnr_next_to_target_psnr(tmp_path):
+    """psnr.json: per rung and eye, clean_psnr_db (noise-corrected against an independent render,
+    2× the targets' spp, own seed) next to psnr_db and the targets' own noise PSNR."""
+    import numpy as np
+
+    import lfsim
+    from lfsim.metrics import noise_corrected_psnr
+    from lfsim.pipeline import run_demo
+
+    out = tmp_path / "clean"
+    rec = run_demo(out, crop=(32, 24), iterations=5, spp=8, rank=2, model="gamma")
+    assert rec["reference"]["spp"] == 16 and rec["reference"]["seed"] == 1
+    assert set(rec["clean_psnr_db"]) == set(rec["psnr_db"]) == {"ideal", "gamma"}
+    for rung in rec["psnr_db"]:
+        for eye in ("left", "right"):
+            assert math.isfinite(rec["clean_psnr_db"][rung][eye]) and rec["clean_psnr_se_db"][rung][eye] > 0
+            # the score against the factorization input is biased upward (it contains the targets' noise)
+            assert rec["psnr_db"][rung][eye] > rec["clean_psnr_db"][rung][eye]
+    tn = rec["target_noise_psnr_db"]
+    assert tn["left"] == rec["render"]["views"][0]["noise_psnr_db"] and tn["mean"] == pytest.approx(
+        -10 * math.log10(np.mean([10 ** (-tn[e] / 10) for e in ("left", "right")])), abs=1e-9)
+    # recomputed from the written files (the ideal rung): the same estimator, pooled over both eyes
+    t, eyes, d = lfsim.load_views(out / "targets.exr")
+    r, reyes, _ = lfsim.load_views(out / "reference.exr")
+    m = lfsim.load_masks(out / "masks.exr")
+    assert np.array_equal(eyes, reyes) and not np.array_equal(t, r)
+    perceived = np.asarray(lfsim.reconstruct(m, eyes, d))
+    w = lfsim.tracked_weights(eyes, d).masks
+    nc = noise_corrected_psnr(perceived[:1], t[:1], r[:1], beta=m.beta, weights=w[:1], spp=(8, 16))
+    assert rec["clean_psnr_db"]["ideal"]["left"] == pytest.approx(nc.psnr_db, abs=1e-6)

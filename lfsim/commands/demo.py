@@ -5,9 +5,12 @@ crop of the prototype panel, factorizes them into T front/rear masks (Dr.Jit cor
 what the eyes perceive through the dual-LCD stack (default model rung), and writes to ``--out``:
 
 * ``targets.exr`` (views file), ``masks.exr`` (mask file), ``perceived.exr`` (views file of the
-  perceived views through the stack, ÷β), plus sRGB PNGs of targets and perceived views;
-* ``psnr.json`` (or ``--metrics JSON``): PSNR per eye (ideal stack and the chosen rung), β in
-  both conventions, the perceived brightness, timings of every stage and the exact setup;
+  perceived views through the stack, ÷β), ``reference.exr`` (an independent render, seed 1,
+  ``--reference-spp-factor`` × the targets' spp), plus sRGB PNGs of targets and perceived views;
+* ``psnr.json`` (or ``--metrics JSON``): PSNR per eye (ideal stack and the chosen rung) against
+  the targets (``psnr_db``) and against the clean views (``clean_psnr_db``, noise-corrected from
+  targets and reference), the targets' own noise PSNR (``target_noise_psnr_db``), β in both
+  conventions, the perceived brightness, timings of every stage and the exact setup;
 * ``summary.png``: a one-page summary figure.
 
 The pipeline is the library function :func:`lfsim.pipeline.run_demo`; this command parses the
@@ -45,6 +48,9 @@ def add_parser(subparsers):
     p.add_argument("--method", "-m", default="exact", metavar="M", help="factorization method (default exact)")
     p.add_argument("--model", default=None, help="stack model rung (default: the stack's DEFAULT_RUNG)")
     p.add_argument("--spp", type=int, default=None, help="fixed samples per pixel (default: noise-targeted)")
+    p.add_argument("--reference-spp-factor", type=int, default=None, metavar="F",
+                   help="the independent reference render gets F × the targets' samples per pixel "
+                        "(default 2; the clean PSNR is noise-corrected, so F only sets its standard error)")
     add_param_flag(p)
     p.add_argument("--metrics", metavar="JSON", default=None,
                    help="also write the psnr.json record to this file (±inf/NaN as \"inf\"/\"-inf\"/\"nan\")")
@@ -73,7 +79,8 @@ def run(args) -> int:
     kw = {"beta": beta} if args.beta is not None else {"beta_paper": beta_paper}
     rec = run_demo(args.out, scene=args.scene, crop=args.crop, head_m=args.viewer_cm, ipd_m=args.ipd_cm / 100.0,
                    rank=args.rank, iterations=args.iterations, method=args.method, model=args.model,
-                   spp=args.spp, params=dict(args.params), log=say, **kw)
+                   spp=args.spp, params=dict(args.params), log=say, **kw,
+                   **({} if args.reference_spp_factor is None else {"reference_spp_factor": args.reference_spp_factor}))
     if args.metrics:
         write_metrics(args.metrics, {k: v for k, v in rec.items() if k != "files"})
     out = Path(args.out)

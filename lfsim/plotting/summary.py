@@ -7,8 +7,8 @@ from .style import to_srgb
 __all__ = ["plot_demo_summary"]
 
 
-def plot_demo_summary(targets, front, rear, perceived, *, history=None, psnr_rows=None, text: str = "",
-                      title: str = "lfsim demo"):
+def plot_demo_summary(targets, front, rear, perceived, *, history=None, psnr_rows=None, clean_rows=None,
+                      target_noise_db=None, text: str = "", title: str = "lfsim demo"):
     """A one-page figure (A4-ish landscape) summarising a run.
 
     Parameters
@@ -22,6 +22,11 @@ def plot_demo_summary(targets, front, rear, perceived, *, history=None, psnr_row
     history : dict with ``iteration`` and ``psnr_db`` lists, optional
         Convergence of the factorization.
     psnr_rows : list of (label, [psnr per view]) , optional
+        PSNR (dB) of each perceived row against the targets (the factorization input).
+    clean_rows : list of (label, [psnr per view]), optional
+        PSNR (dB) against the clean views (e.g. the noise-corrected estimate), shown next to it.
+    target_noise_db : list of float, optional
+        The targets' own render noise PSNR per view (dB), shown in the target titles.
     text : str
         Setup and timings, printed in a box.
     """
@@ -31,10 +36,15 @@ def plot_demo_summary(targets, front, rear, perceived, *, history=None, psnr_row
     nv = min(2, targets.shape[0])
     eye_names = ["left eye", "right eye"] if nv == 2 else [f"view {i}" for i in range(nv)]
     psnr_of = dict(psnr_rows or [])
-    views = [(targets[i], f"target, {eye_names[i]}") for i in range(nv)]
+    clean_of = dict(clean_rows or [])
+    views = [(targets[i], f"target, {eye_names[i]}"
+              + (f" (render noise {target_noise_db[i]:.1f} dB)" if target_noise_db is not None else ""))
+             for i in range(nv)]
     for label, imgs in perceived.items():
         for i in range(nv):
-            ps = f", {psnr_of[label][i]:.1f} dB" if label in psnr_of else ""
+            ps = f", {psnr_of[label][i]:.1f} dB vs target" if label in psnr_of else ""
+            if label in clean_of:
+                ps += f"\n{clean_of[label][i]:.1f} dB clean (noise-corrected)"
             views.append((imgs[i], f"perceived ({label}), {eye_names[i]}{ps}"))
     ncols = max(T, 4)
     n_view_rows = -(-len(views) // ncols)
