@@ -343,8 +343,9 @@ def run_demo(out="results/demo", *, scene: str = DEFAULT_SCENE, crop=DEFAULT_CRO
         f"T = {rank}, β_paper = {beta_paper:g} → lfsim β = {beta:g} (perceived brightness)",
         f"method {method}, {iterations} iterations; stack rung '{model}'",
         f"targets' own render noise: left {noise_v[0]:.2f} dB, right {noise_v[1]:.2f} dB "
-        f"({', '.join(map(str, render_info.spp))} spp); reference {ref_spp} spp, seed {REFERENCE_SEED}",
-        "PSNR over constrained rays, linear: vs targets | clean (noise-corrected ± SE)",
+        f"({', '.join(map(str, render_info.spp))} spp)",
+        f"independent reference: {ref_spp} spp, seed {REFERENCE_SEED}",
+        "PSNR, constrained rays, linear: vs targets | clean (noise-corrected ± SE)",
         *[f"  {k:>9s}: left {v[0]:.2f} | {clean[k]['psnr_db'][0]:.2f} ± {clean[k]['se_db'][0]:.2f} dB, "
           f"right {v[1]:.2f} | {clean[k]['psnr_db'][1]:.2f} ± {clean[k]['se_db'][1]:.2f} dB" for k, v in psnr.items()],
         f"time: targets {seconds['targets']:.1f} s, reference {seconds['reference']:.1f} s, "

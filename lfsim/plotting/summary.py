@@ -42,9 +42,12 @@ def plot_demo_summary(targets, front, rear, perceived, *, history=None, psnr_row
              for i in range(nv)]
     for label, imgs in perceived.items():
         for i in range(nv):
-            ps = f", {psnr_of[label][i]:.1f} dB vs target" if label in psnr_of else ""
+            parts = []
+            if label in psnr_of:
+                parts.append(f"{psnr_of[label][i]:.1f} dB vs target")
             if label in clean_of:
-                ps += f"\n{clean_of[label][i]:.1f} dB clean (noise-corrected)"
+                parts.append(f"{clean_of[label][i]:.1f} dB clean")
+            ps = ("\n" + ", ".join(parts)) if parts else ""
             views.append((imgs[i], f"perceived ({label}), {eye_names[i]}{ps}"))
     ncols = max(T, 4)
     n_view_rows = -(-len(views) // ncols)
