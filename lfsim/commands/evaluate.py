@@ -37,7 +37,8 @@ def add_parser(subparsers):
     p = subparsers.add_parser(
         "evaluate", help="PSNR of a mask file against a views file (ideal reconstruction)",
         description="Reconstruct MASKS at the eye points of VIEWS (ideal stack, time average) and "
-                    "print the PSNR per view and overall against β·target over the constrained rays.")
+                    "print the PSNR per view and overall against β·target over the constrained rays; with "
+                    "--reference REF also score against REF, a views file that is not the factorization input.")
     p.add_argument("masks", metavar="MASKS", help="mask file (lfsim-masks EXR)")
     p.add_argument("views", metavar="VIEWS", help="views file (lfsim-views EXR)")
     add_reference_flag(p)
