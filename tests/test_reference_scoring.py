@@ -144,3 +144,18 @@ def test_reference_with_nan_is_refused(noisy):
     with pytest.raises(ValueError, match=r"^--reference r\.exr: reference views contain non-finite"):
         check_reference(bad, noisy["eyes"], noisy["display"], noisy["eyes"], noisy["display"],
                         source="--reference r.exr")
+
+
+def test_evaluate_reference_with_less_noise_uses_recorded_noise_levels(noisy):
+    """B with half the noise σ (4× the spp): B's share f = σ_B²/(σ_A² + σ_B²) = 1/5 comes from the
+    render records; the corrected PSNR still lands within 0.5 dB of the clean one."""
+    rng = np.random.default_rng(11)
+    sb = SIGMA / 2
+    b2 = np.clip(noisy["clean"] + rng.normal(0, sb, noisy["clean"].shape), 0, None).astype(np.float32)
+    p = lfsim.save_views(noisy["tmp"] / "b2.exr", b2, noisy["eyes"], noisy["display"], meta=_record(sb, 2))
+    js = noisy["tmp"] / "e2.json"
+    assert main(["evaluate", str(noisy["mp"]), str(noisy["ap"]), "--reference", str(p), "--json", str(js)]) == 0
+    nc = json.loads(js.read_text())["reference"]["noise_corrected"]
+    truth = _psnr(noisy["perceived"], noisy["clean"], noisy["beta"], noisy["mask"])
+    assert abs(nc["psnr_db"] - truth) < 0.5
+    assert nc["noise_var_b"] == pytest.approx(sb ** 2, rel=0.1)
