@@ -32,8 +32,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-from pathlib import Path
 
 from .._files import check_outputs, same_file
 

@@ -1,16 +1,7 @@
 """Recordings of live sessions: the writer (:class:`Recorder`).
 
-A recording is a folder (``docs/driver.md`` "Recording format"; the format's name, version and
-reader, :func:`load_recording`, are in :mod:`lfsim.recording_format`)::
-
-    session.json        format "lfsim-recording" v1: display, target source, tracker
-                        description (a simulated tracker includes its true head path),
-                        factorization settings, frame rate; "summary" added at close
-    tracker.jsonl       one JSON object per accepted tracker sample, plus one per stale
-                        episode start ("event": "stale")
-    updates.jsonl       one per live update: eyes, cone, latency parts, mask file
-    swaps.jsonl         one per mask set shown: serial, first-photon time, live update index
-    masks/update_NNNNNN.exr   the masks of each update (lfsim.io.save_masks; every n-th)
+A recording is a folder (``docs/driver.md`` "Recording format"); its files, the format's name,
+version and reader (:func:`load_recording`) are in :mod:`lfsim.recording_format`.
 
 Replaying a recording ("what did the viewer see?") is simulation, so it lives with evaluation:
 :func:`lfsim.evaluation.replay.replay`.

@@ -362,6 +362,20 @@ class ExactCore(RayOperator):
         ep = e * self.invb2 if self.psnr else None
         return out, e, ep
 
+    def _adjoint_taps(self, layer: str, i, l, k):
+        """Adjoint taps of texel column ``k`` / row ``l`` in view ``i``: the view pixels' column
+        indices and x weights, the y weights and the ray-row bases (lists over the Kx / Ky taps)."""
+        dr, m, tab = self.dr, self.m, self.tab
+        H, W, HW = self.H, self.W, self.HW
+        Kx, Ky = tab["Kx" + layer], tab["Ky" + layer]
+        bx = (i * W + k) * Kx
+        by = (i * H + l) * Ky
+        cols = [dr.gather(m.UInt32, tab["ix" + layer], bx + d) for d in range(Kx)]
+        wxs = [dr.gather(m.Float, tab["wx" + layer], bx + d) for d in range(Kx)]
+        rows = [dr.gather(m.UInt32, tab["iy" + layer], by + d) for d in range(Ky)]
+        wys = [dr.gather(m.Float, tab["wy" + layer], by + d) for d in range(Ky)]
+        return cols, wxs, wys, [i * HW + rows[dy] * W for dy in range(Ky)]
+
     def _texel_body(self, layer, i, l, k, ray, num, den):
         """Accumulate view ``i``'s adjoint contributions to texels ``(l, k)``.
 
@@ -371,16 +385,10 @@ class ExactCore(RayOperator):
         permuted so that columns needing a third tap are grouped (:meth:`set_geometry`).
         """
         dr, m, tab = self.dr, self.m, self.tab
-        H, W, HW, C = self.H, self.W, self.HW, self.C
+        HW, C = self.HW, self.C
         n = HW
         Kx, Ky = tab["Kx" + layer], tab["Ky" + layer]
-        bx = (i * W + k) * Kx
-        by = (i * H + l) * Ky
-        cols = [dr.gather(m.UInt32, tab["ix" + layer], bx + d) for d in range(Kx)]
-        wxs = [dr.gather(m.Float, tab["wx" + layer], bx + d) for d in range(Kx)]
-        rows = [dr.gather(m.UInt32, tab["iy" + layer], by + d) for d in range(Ky)]
-        wys = [dr.gather(m.Float, tab["wy" + layer], by + d) for d in range(Ky)]
-        rbase = [i * HW + rows[dy] * W for dy in range(Ky)]
+        cols, wxs, wys, rbase = self._adjoint_taps(layer, i, l, k)
 
         def acc(num, den, dy, dx):
             rid = rbase[dy] + cols[dx]

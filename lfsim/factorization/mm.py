@@ -39,10 +39,8 @@ nonnegative matrix factorization", Neural Comput. 24 (2012) (block-coordinate NM
 
 from __future__ import annotations
 
-import numpy as np
-
 from ._common import FactorizeResult, Problem
-from .exact import ExactCore, FROZEN_STEPS, _masks
+from .exact import ExactCore, _masks
 from .options import CoreOptions
 
 __all__ = ["MMCore", "run"]
@@ -106,17 +104,11 @@ class MMCore(ExactCore):
         if dsum is None:
             return super()._texel_body(layer, i, l, k, ray, num, den)
         dr, m, tab = self.dr, self.m, self.tab
-        H, W, HW, C = self.H, self.W, self.HW, self.C
+        HW, C = self.HW, self.C
         n = HW
         ones = self._texel_ones
         Kx, Ky = tab["Kx" + layer], tab["Ky" + layer]
-        bx = (i * W + k) * Kx
-        by = (i * H + l) * Ky
-        cols = [dr.gather(m.UInt32, tab["ix" + layer], bx + d) for d in range(Kx)]
-        wxs = [dr.gather(m.Float, tab["wx" + layer], bx + d) for d in range(Kx)]
-        rows = [dr.gather(m.UInt32, tab["iy" + layer], by + d) for d in range(Ky)]
-        wys = [dr.gather(m.Float, tab["wy" + layer], by + d) for d in range(Ky)]
-        rbase = [i * HW + rows[dy] * W for dy in range(Ky)]
+        cols, wxs, wys, rbase = self._adjoint_taps(layer, i, l, k)
 
         def acc(num, den, dsum, dy, dx):
             rid = rbase[dy] + cols[dx]
