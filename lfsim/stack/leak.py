@@ -35,7 +35,7 @@ from .panel import LCDStack, StackTables, stack_tables
 from .polarizer import SheetPolarizer
 from .sampling import constrained
 
-__all__ = ["DEFAULT_VALUES", "ratio_table", "leak_bound", "ideal_middle", "leak_study"]
+__all__ = ["DEFAULT_VALUES", "ratio_table", "leak_bound", "ideal_middle", "predistort_factorize", "leak_study"]
 
 #: Single-layer transmittances (relative to the layer's white) of the ratio table's rows/columns.
 DEFAULT_VALUES = (1.0, 0.5, 0.2, 0.1, 0.05, 0.02, 0.01)
@@ -145,8 +145,65 @@ def ratio_table(stack: LCDStack | None = None, *, theta_deg: float = 0.0, phi_de
             "white": float(tw), "theta_deg": theta_deg, "phi_deg": phi_deg, "channel": channel}
 
 
+def predistort_factorize(targets, eyes, display: Display, *, rank: int, beta: float, iterations: int,
+                         params: StackParams | None = None, model: str = "tn", rounds: int = 2,
+                         refine_iterations: int = 15, ray_gain=None, seed: int = 0, clip=(0.5, 2.0)):
+    """Factorize, then correct the targets through the stack model: the leak handled in the loop.
+
+    The core fits the multiplicative model ``gain · R ≈ β L``; the stack does not multiply
+    (module docstring). Each round simulates the masks through ``model`` with ``params`` (the
+    stack model, which contains the coherent leak exactly), multiplies the factorization's targets
+    by ``(β L + ε)/(P + ε)`` (clipped to ``clip``; ε = 1e-4) and refactorizes from the previous
+    masks (``refine_iterations``). Where two dark layers transmit less than their product the
+    targets there are raised, so the factorization's masks end where the *stack* gives β L.
+    An option (nothing calls it by default); it corrects whatever else the multiplicative model
+    misses along the way (off-axis grey-scale shape, white falloff), not only the leak.
+
+    Parameters
+    ----------
+    targets : (N, H, W, 3) float32
+        Target views L, linear.
+    rounds : int
+        Correction rounds (0: the plain factorization). 1–2 suffice (docs/physics.md).
+    ray_gain : optional
+        Passed to :func:`lfsim.factorize` (e.g. :func:`lfsim.stack.compensation.model_ray_gain`
+        of the same ``params``).
+
+    Returns
+    -------
+    masks : (front, rear)
+    history : list of float
+        Mean PSNR (dB, constrained pixels) of the perceived views against ``targets`` after each
+        factorization (``rounds + 1`` entries).
+    """
+    from .. import factorize            # the core sits above the stack: imported when used
+
+    if int(rounds) != rounds or not (0 <= rounds <= 20):
+        raise ValueError(f"predistort_factorize: rounds must be an integer in [0, 20], got {rounds!r}")
+    lo, hi = clip
+    if not (0 < lo <= 1 <= hi):
+        raise ValueError(f"predistort_factorize: clip must be (lo, hi) with 0 < lo <= 1 <= hi, got {clip!r}")
+    eyes = check_eyes(eyes)
+    p = StackParams() if params is None else params
+    w = constrained(display, eyes)
+    goal = np.asarray(targets, dtype=np.float32)
+    cur, init, history, masks = goal, None, [], None
+    for k in range(int(rounds) + 1):
+        res = factorize(cur, eyes, display, rank=rank, beta=beta, iterations=iterations if k == 0 else refine_iterations,
+                        seed=seed, ray_gain=ray_gain, init=init)
+        masks = getattr(res, "masks", res)
+        init = masks
+        seen = simulate(masks, eyes, display, model=model, params=p)
+        history.append(float(np.mean(psnr_views(seen, goal, beta, w))))
+        if k < rounds:
+            ratio = np.clip((beta * goal + 1e-4) / (seen + 1e-4), lo, hi)
+            cur = (cur * ratio).astype(np.float32)
+    return masks, history
+
+
 def leak_study(targets, eyes, display: Display, *, params: StackParams | None = None, beta0: float = 0.5,
-               rank: int = 4, iterations: int = 30, model: str = "tn", seed: int = 0) -> dict:
+               rank: int = 4, iterations: int = 30, model: str = "tn", seed: int = 0,
+               predistort_rounds: int = 0) -> dict:
     """PSNR cost of the coherent leak for a factorization that ignores it.
 
     Factorizes ``targets`` once per stack — ``params.stack`` and the same stack with an ideal
@@ -156,6 +213,9 @@ def leak_study(targets, eyes, display: Display, *, params: StackParams | None = 
     (through ``model`` with the stack they were factorized for) and ``perceived_ideal_middle``
     (the default stack's masks seen through the ideal-middle stack: the same masks with the
     layers multiplying, so ``perceived_ideal_middle − perceived`` is the leak's cost alone).
+    ``predistort_rounds > 0`` adds ``predistorted_psnr_db`` per stack: the masks of
+    :func:`predistort_factorize` seen through that stack, and ``perceived_same_iterations_mean_db``
+    the plain factorization given the same total number of iterations (the control).
 
     Returns
     -------
@@ -184,4 +244,15 @@ def leak_study(targets, eyes, display: Display, *, params: StackParams | None = 
                      "perceived_other_stack_psnr_db": swap.tolist(),
                      "fit_mean_db": float(np.mean(fit)), "perceived_mean_db": float(np.mean(seen)),
                      "perceived_other_stack_mean_db": float(np.mean(swap))}
+        if predistort_rounds:
+            _, hist = predistort_factorize(targets, eyes, display, rank=rank, beta=beta0, iterations=iterations,
+                                           params=p, model=model, rounds=predistort_rounds, ray_gain=gain, seed=seed)
+            out[name]["predistorted_psnr_db_by_round"] = hist
+            out[name]["predistorted_mean_db"] = hist[-1]
+            # control: the plain factorization given the same total iterations (30 + 15 per round)
+            n_it = iterations + 15 * int(predistort_rounds)
+            long = factorize(targets, eyes, display, rank=rank, beta=beta0, iterations=n_it, seed=seed, ray_gain=gain)
+            seen_long = simulate(getattr(long, "masks", long), eyes, display, model=model, params=p)
+            out[name]["perceived_same_iterations_mean_db"] = float(np.mean(psnr_views(seen_long, targets, beta0, w)))
+            out[name]["same_iterations"] = n_it
     return out
