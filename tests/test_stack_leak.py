@@ -180,3 +180,15 @@ def test_predistort_bad_input():
         predistort_factorize(L, [[0, 0, 0.7]], disp, rank=2, beta=0.5, iterations=1, rounds=-1)
     with pytest.raises(ValueError, match="clip must be"):
         predistort_factorize(L, [[0, 0, 0.7]], disp, rank=2, beta=0.5, iterations=1, clip=(2.0, 3.0))
+
+
+def test_fit_leak_model_on_axis_is_the_destructive_leak():
+    """On axis the fitted leak amplitude is η = √(k2/k1) ≈ 0.0158 (hand value) with a phase near
+    180° (destructive); with an ideal middle polarizer it is 0."""
+    from lfsim.stack.leak import fit_leak_model
+
+    eta = math.sqrt(_SMALL.middle_polarizer.k2 / _SMALL.middle_polarizer.k1)
+    fit = fit_leak_model(ratio_table(_SMALL, channel=1))
+    assert 0.6 * eta < fit["c_abs"] < 1.3 * eta
+    assert abs(fit["c_phase_deg"]) > 130
+    assert fit_leak_model(ratio_table(ideal_middle(_SMALL), channel=1))["c_abs"] < 1e-3

@@ -35,7 +35,8 @@ from .panel import LCDStack, StackTables, stack_tables
 from .polarizer import SheetPolarizer
 from .sampling import constrained
 
-__all__ = ["DEFAULT_VALUES", "ratio_table", "leak_bound", "ideal_middle", "predistort_factorize", "leak_study"]
+__all__ = ["DEFAULT_VALUES", "ratio_table", "leak_bound", "ideal_middle", "fit_leak_model", "predistort_factorize",
+           "leak_study"]
 
 #: Single-layer transmittances (relative to the layer's white) of the ratio table's rows/columns.
 DEFAULT_VALUES = (1.0, 0.5, 0.2, 0.1, 0.05, 0.02, 0.01)
@@ -143,6 +144,46 @@ def ratio_table(stack: LCDStack | None = None, *, theta_deg: float = 0.0, phi_de
     ratio = T[np.ix_(pf, pg)] * tw / (T[pf, kw][:, None] * T[fw, pg][None, :])
     return {"ratio": ratio, "f": f_all[pf], "g": g_all[pg], "front_levels": pf, "rear_levels": pg,
             "white": float(tw), "theta_deg": theta_deg, "phi_deg": phi_deg, "channel": channel}
+
+
+def fit_leak_model(table: dict) -> dict:
+    """Fit the amplitude model ``T/(f g) = |1 + c √((1 − f)(1 − g)/(f g))|²`` to a ratio table.
+
+    ``c`` (complex) is the effective leak amplitude with its phase (``|c| ≈ η`` when the cells act
+    as rotators; on axis ``arg c ≈ π``: destructive). Least squares on ``f g · ratio`` (the
+    transmittance itself, so the bright entries are not swamped by the dark corner).
+
+    Parameters
+    ----------
+    table : dict
+        From :func:`ratio_table`.
+
+    Returns
+    -------
+    dict
+        ``c_abs``, ``c_phase_deg``, ``rms_rel`` (rms of (model − table)/table over the entries),
+        ``max_rel``.
+    """
+    from scipy.optimize import least_squares
+
+    f = np.asarray(table["f"], dtype=np.float64)[:, None]
+    g = np.asarray(table["g"], dtype=np.float64)[None, :]
+    ratio = np.asarray(table["ratio"], dtype=np.float64)
+    u = np.sqrt(np.clip((1 - f) * (1 - g), 0, None) / (f * g))
+    t = f * g * ratio
+
+    def model(x):
+        return np.abs(1 + (x[0] + 1j * x[1]) * u) ** 2
+
+    best = None
+    for ph in np.linspace(0, 2 * np.pi, 8, endpoint=False):        # the phase is multimodal: several starts
+        r = least_squares(lambda x: ((f * g * model(x)) - t).ravel(), [0.016 * np.cos(ph), 0.016 * np.sin(ph)])
+        if best is None or r.cost < best.cost:
+            best = r
+    rel = model(best.x) / ratio - 1
+    c = complex(best.x[0], best.x[1])
+    return {"c_abs": abs(c), "c_phase_deg": float(np.degrees(np.angle(c))), "rms_rel": float(np.sqrt(np.mean(rel ** 2))),
+            "max_rel": float(np.abs(rel).max())}
 
 
 def predistort_factorize(targets, eyes, display: Display, *, rank: int, beta: float, iterations: int,
