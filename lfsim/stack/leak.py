@@ -13,8 +13,9 @@ corner the leak's amplitude is comparable to the product's:
 with φ set by the two cells' states (the bound ``(1 − x)² ≤ ratio ≤ (1 + x)²``,
 ``x = η √((1 − f)(1 − g)/(f g))``, is what :func:`leak_bound` returns). The stack model
 (:class:`lfsim.stack.panel.LCDStack`: the 4-vectors of ρ and ``A``, ``tr(A ρ)``) contains
-this term exactly; this module measures it (:func:`ratio_table`) and its cost to a factorization
-that ignores it (:func:`leak_study`). docs/physics.md, "Two dark layers do not multiply".
+this term exactly; this module measures it (:func:`ratio_table`, :func:`fit_leak_model`), its
+cost to a factorization that ignores it (:func:`leak_study`) and corrects for it through the
+stack model (:func:`predistort_factorize`, an option: nothing calls it by default). docs/physics.md, "Two dark layers do not multiply".
 
 References
 ----------
@@ -251,9 +252,9 @@ def leak_study(targets, eyes, display: Display, *, params: StackParams | None = 
     middle polarizer (:func:`ideal_middle`) — with the ``"tracked"`` calibration and the
     matching model ray gain (:func:`lfsim.stack.compensation.model_ray_gain`), then scores the
     masks: ``fit`` (the factorization's own multiplicative model, ``gain · R``), ``perceived``
-    (through ``model`` with the stack they were factorized for) and ``perceived_ideal_middle``
-    (the default stack's masks seen through the ideal-middle stack: the same masks with the
-    layers multiplying, so ``perceived_ideal_middle − perceived`` is the leak's cost alone).
+    (through ``model`` with the stack they were factorized for) and ``perceived_other_stack``
+    (the masks seen through the other stack: for the default stack's masks, the same masks
+    with the layers multiplying, so that minus ``perceived`` is the leak's cost alone).
     ``predistort_rounds > 0`` adds ``predistorted_psnr_db`` per stack: the masks of
     :func:`predistort_factorize` seen through that stack, and ``perceived_same_iterations_mean_db``
     the plain factorization given the same total number of iterations (the control).
