@@ -129,7 +129,7 @@ def test_out_that_is_a_folder_is_refused(files, capsys):
 def test_unwritable_outputs_are_refused(files, capsys, monkeypatch):
     """Read-only file / folder (simulated: the tests may run as root, for whom every file is
     writable): refused before work, naming the flag and the path."""
-    import lfsim.commands._args as args_mod
+    import lfsim._files as args_mod          # check_outputs lives in lfsim._files
 
     t = files["tmp"]
     ro_file, ro_dir = t / "ro.json", t / "ro"
