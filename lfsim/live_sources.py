@@ -12,7 +12,9 @@ Target sources (:class:`~lfsim.driver.interfaces.TargetSource`):
 * :class:`RenderSource` — a fast Mitsuba re-render at reduced settings (:func:`lfsim.render.render_views`);
 * :class:`PlanesSource` — analytic textured planes (:mod:`lfsim.synthetic`), exact at any eye.
 
-Mask solver (:class:`~lfsim.driver.interfaces.MaskSolver`): :func:`factorize_masks`.
+Mask solvers (:class:`~lfsim.driver.interfaces.MaskSolver`): :func:`factorize_masks` (a new core
+per update) and :class:`PersistentSolver` (one persistent core per view count and rank: no
+per-update set-up of the core, kernels compiled once per shape, e.g. at the loop's warm-up).
 
 This module sits beside the driver and evaluation (it imports the renderer and the core, lazily,
 and nothing of the driver or evaluation).
@@ -24,7 +26,7 @@ import numpy as np
 
 from .geometry import Display, check_eyes
 
-__all__ = ["ViewsLookup", "RenderSource", "PlanesSource", "target_source", "factorize_masks"]
+__all__ = ["ViewsLookup", "RenderSource", "PlanesSource", "target_source", "factorize_masks", "PersistentSolver"]
 
 
 class ViewsLookup:
@@ -185,3 +187,63 @@ def factorize_masks(views, eyes, display: Display, *, rank: int, beta: float, it
 
     return factorize(views, eyes, display, rank=rank, beta=beta, iterations=iterations, method=method,
                      init=init, seed=seed, **options)
+
+
+class PersistentSolver:
+    """A live-loop mask solver that keeps one :class:`lfsim.factorization.Factorizer` per shape.
+
+    :func:`factorize_masks` builds a new core (tables, targets, per-ray buffers) in every
+    update; this solver keeps one persistent ``"exact"`` core per ``(display, rank, N,
+    backend, core settings)``, so an update only swaps in the new eyes' tables and targets
+    (:meth:`lfsim.factorization.exact.ExactCore.set_geometry` / ``set_targets``) and replays
+    the frozen step recorded for that shape. With :meth:`lfsim.driver.live.LiveLoop.warm_up`
+    every view count the cone policy can produce is built and recorded at start-up.
+    Results equal those of :func:`factorize_masks` with the same arguments (bit-identical
+    masks, ``tests/test_live_warmup.py``).
+
+    Other methods than ``"exact"`` (no persistent core) go through :func:`factorize_masks`.
+
+    Parameters
+    ----------
+    max_cores : int
+        Persistent cores kept (least recently used dropped first); each holds its per-ray
+        buffers (``N·H·W·16·4`` bytes at T = 4: 149 MB for N = 18 at 480×270).
+
+    Attributes
+    ----------
+    builds : int
+        Cores built so far (one per new shape).
+    """
+
+    _CORE_KW = ("backend", "history_psnr", "clamp", "eps", "options")
+
+    def __init__(self, max_cores: int = 16):
+        if isinstance(max_cores, bool) or int(max_cores) != max_cores or max_cores < 1:
+            raise ValueError(f"PersistentSolver: max_cores must be an integer >= 1, got {max_cores!r}")
+        self.max_cores = int(max_cores)
+        self._cores: dict = {}
+        self.builds = 0
+
+    def shapes(self) -> list:
+        """Keys ``(display id, rank, N, core settings)`` of the cores held."""
+        return list(self._cores)
+
+    def __call__(self, views, eyes, display: Display, *, rank: int, beta, iterations: int, method: str = "exact",
+                 init=None, seed: int = 0, **options):
+        """As :func:`factorize_masks`."""
+        if method != "exact":
+            return factorize_masks(views, eyes, display, rank=rank, beta=beta, iterations=iterations, method=method,
+                                   init=init, seed=seed, **options)
+        from .factorization import Factorizer
+
+        core_kw = {k: options.pop(k) for k in self._CORE_KW if k in options}
+        n = int(np.shape(eyes)[0])
+        key = (id(display), int(rank), n, tuple(sorted((k, repr(v)) for k, v in core_kw.items())))
+        fz = self._cores.pop(key, None)
+        if fz is None:
+            fz = Factorizer(display, rank=rank, n_views=n, **core_kw)
+            self.builds += 1
+        self._cores[key] = fz                                   # most recently used last
+        while len(self._cores) > self.max_cores:
+            self._cores.pop(next(iter(self._cores)))
+        return fz(views, eyes, beta=beta, iterations=iterations, init=init, seed=seed, **options)

@@ -201,6 +201,60 @@ class LiveLoop:
             out["update_rate_hz"] = (len(shown) - 1) / span if span > 0 else None
         return out
 
+    # ------------------------------------------------------------------ start-up
+    def warm_up(self, eyes=None, *, iterations: int = 1) -> dict:
+        """Run the solver once for every view count the cone policy can produce (start-up).
+
+        Each new view count N compiles the solver's kernels (2–8 s at 480×270 on a loaded CPU)
+        the first time it is used; the cone policy switches N during a session
+        (:meth:`lfsim.tracking.ViewConePolicy.view_counts`: 2, 8, 10, …, 18 for two eyes and the
+        defaults), so without a warm-up the first update at each new cone size stalls. Here one
+        factorization of ``iterations`` iterations is run per view count at ``eyes`` with the
+        rings the policy would place (ring radius ``(p − 1)·w/2π`` for ``p`` points per eye, w
+        the free cone width), through the injected source and solver. With a solver that keeps
+        its cores (:class:`lfsim.live_sources.PersistentSolver`) the cores and their frozen
+        steps are then ready; with :func:`lfsim.live_sources.factorize_masks` the compiled
+        kernels and recordings are (the per-update core set-up remains). The loop's state (masks
+        on screen, updates, latency) is untouched, so results equal those of an unwarmed loop.
+
+        Parameters
+        ----------
+        eyes : (E, 3) float, metres, optional
+            Tracked eyes to warm up at (default: the tracker's IPD, centred, at the default
+            viewing distance 0.75 m). Tap counts depend weakly on the eyes' distance; warm up
+            near where the viewer sits.
+        iterations : int
+            Iterations per warm-up factorization (1 records the step).
+
+        Returns
+        -------
+        dict
+            ``view_counts`` (list of N), ``seconds`` (per N, wall time of targets + solve) and
+            ``total_s``.
+        """
+        from ..geometry import DEFAULT_IPD_M, DEFAULT_VIEW_DISTANCE_M, free_cone_width
+        from ..tracking.cone import ConeSpec
+
+        if isinstance(iterations, bool) or int(iterations) != iterations or iterations < 1:
+            raise ValueError(f"warm_up: iterations must be an integer >= 1, got {iterations!r}")
+        if eyes is None:
+            ipd = float(getattr(self.tracker, "ipd_m", DEFAULT_IPD_M))
+            eyes = [[-0.5 * ipd, 0.0, DEFAULT_VIEW_DISTANCE_M], [0.5 * ipd, 0.0, DEFAULT_VIEW_DISTANCE_M]]
+        e = check_eyes(eyes, display=self.display)
+        w = free_cone_width(self.display.pitch_m, float(e[:, 2].mean()), self.display.spacing_m)
+        seconds = {}
+        t_all = time.perf_counter()
+        for p in self.cone.points_per_eye_options():
+            ring = 0.0 if p == 1 else min(self.cone.max_radius_m, (p - 1) * w / (2 * np.pi))
+            pts = self.cone.eyes(e, ConeSpec(0.0, w, ring, p, False))
+            t = time.perf_counter()
+            targets = self.source.targets(pts)
+            self._factorize(targets, pts, self.display, rank=self.rank, beta=self.beta, iterations=int(iterations),
+                            method=self.method, init=None, seed=self.seed, **self.fk)
+            seconds[int(pts.shape[0])] = time.perf_counter() - t
+        self.warmed = {"view_counts": list(seconds), "seconds": seconds, "total_s": time.perf_counter() - t_all}
+        return self.warmed
+
     # ------------------------------------------------------------------ one update
     def update(self, now: float | None = None) -> LiveUpdate | None:
         """Poll the tracker; for a new sample (or a widening stale cone) compute and submit masks."""

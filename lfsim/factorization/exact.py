@@ -756,6 +756,18 @@ class FrozenSteps:
             finally:
                 cores.pop()
 
+    def recordings(self) -> int:
+        """Recordings made so far by the frozen functions held (``n_recordings`` summed).
+
+        Each is one traced iteration, with kernel compilations for shapes not seen before; a
+        live loop that warmed up every view count (:meth:`lfsim.driver.live.LiveLoop.warm_up`)
+        adds none afterwards (tested by counting this, not by timing). Evicted functions no
+        longer count.
+        """
+        with self._lock:
+            fns = [fn for fn, _ in self._steps.values()]
+        return int(sum(int(getattr(fn, "n_recordings", 0)) for fn in fns))
+
     def clear(self) -> None:
         """Drop every frozen function (and so its recordings)."""
         with self._lock:

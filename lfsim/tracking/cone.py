@@ -164,6 +164,31 @@ class ViewConePolicy:
         complete = n == need and ring == required_m - 0.5 * w
         return ConeSpec(float(required_m), w, float(ring), 1 + n, bool(complete))
 
+    def points_per_eye_options(self) -> tuple[int, ...]:
+        """Every ``points_per_eye`` that :meth:`spec` can return, ascending.
+
+        From :meth:`spec`: 1 (the eye alone: disabled, ``max_points == 1`` or no ring needed),
+        or ``1 + min(need, max_points - 1)`` with ``need = max(3, ⌈2π·ring/w⌉) ≥ 3`` any integer
+        from 3 up (``w`` and ``ring`` vary with distance, noise, speed and latency), i.e. every
+        value in ``4 … max_points``; for ``max_points`` 2 or 3 only ``max_points`` itself.
+        The live loop compiles one kernel set per view count at start-up from this
+        (:meth:`lfsim.driver.live.LiveLoop.warm_up`).
+        """
+        if not self.enabled or self.max_points == 1:
+            return (1,)
+        ring = range(min(4, self.max_points), self.max_points + 1)
+        return (1,) + tuple(ring)
+
+    def view_counts(self, n_eyes: int = 2) -> tuple[int, ...]:
+        """Every view count N (constrained points) the policy can give ``n_eyes`` tracked eyes.
+
+        ``n_eyes · p`` for each ``p`` of :meth:`points_per_eye_options`; for the defaults
+        (``max_points = 9``) and two eyes: 2, 8, 10, 12, 14, 16, 18.
+        """
+        if isinstance(n_eyes, bool) or int(n_eyes) != n_eyes or n_eyes < 1:
+            raise ValueError(f"ViewConePolicy.view_counts: n_eyes must be an integer >= 1, got {n_eyes!r}")
+        return tuple(int(n_eyes) * p for p in self.points_per_eye_options())
+
     def eyes(self, eyes, spec: ConeSpec) -> np.ndarray:
         """Constrained points ``(N·points_per_eye, 3)``: each eye followed by its ring."""
         e = check_eyes(eyes)
