@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -293,7 +293,9 @@ class LiveLoop:
         iters = self.iterations if self.masks is not None else self.initial_iterations
         init = self.masks
         if init is not None and self.warm_floor > 0:
-            init = init.copy(front=np.maximum(init.front, self.warm_floor), rear=np.maximum(init.rear, self.warm_floor))
+            # one validated Masks with the clipped layers (Masks.copy would copy the layers first and validate twice)
+            init = replace(init, front=np.maximum(init.front, self.warm_floor),
+                           rear=np.maximum(init.rear, self.warm_floor), eyes=init.eyes.copy(), extra=dict(init.extra))
         res = self._factorize(targets, pts, self.display, rank=self.rank, beta=self.beta, iterations=iters,
                               method=self.method, init=init, seed=self.seed, **self.fk)
         masks = res.masks
