@@ -63,10 +63,10 @@ def test_view_counts_bad_input():
 
 
 # --------------------------------------------------------------------------- the session
-def _loop(disp, solver, *, fk=None):
+def _loop(disp, solver, *, fk=None, position_m=(0.0, 0.0, 0.75)):
     """Static head, tracker dropouts: the stale cone widens 2 → 8 → … points and falls back to 2."""
     clock = VirtualClock()
-    trk = SimulatedTracker(HeadPath.static(duration_s=3.0), rate_hz=30.0, stale_after_s=0.05, start_s=0.0,
+    trk = SimulatedTracker(HeadPath.static(position_m, duration_s=3.0), rate_hz=30.0, stale_after_s=0.05, start_s=0.0,
                            dropouts=[(0.2, 0.75), (0.9, 1.3)], clock=clock)
     player = Player(_Backend((disp.width, disp.height)), fps=144.0, clock=clock)
     cone = ViewConePolicy(hold_speed_m_s=0.1, max_points=7)
@@ -97,6 +97,40 @@ def test_warmed_session_with_varying_view_count_never_records_after_start_up(dis
     assert FROZEN_STEPS.recordings() == rec0                  # no recording (no compile) after start-up
     assert set(FROZEN_STEPS.keys()) == keys0
     assert solver.builds == builds0                            # no core built after start-up
+
+
+@pytest.mark.filterwarnings("ignore::lfsim.tracking.TrackerWarning")
+def test_warm_up_takes_several_eye_sets(disp):
+    viewer = [[0.04 - 0.0325, -0.02, 0.45], [0.04 + 0.0325, -0.02, 0.45]]
+    centred = [[-0.0325, 0.0, 0.75], [0.0325, 0.0, 0.75]]
+    solver = PersistentSolver()
+    loop = _loop(disp, solver)
+    info = loop.warm_up([centred, viewer])
+    assert info["view_counts"] == [2, 8, 10, 12, 14] and solver.builds == 5
+    with pytest.raises(ValueError, match="warm_up: eyes"):
+        loop.warm_up(np.zeros(3))
+    with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
+        loop.warm_up(np.zeros((2, 2)))
+
+
+def test_tap_counts_do_not_depend_on_the_viewer_at_160x90():
+    # the recordings are keyed by N and the tables' tap counts (most view pixels a texel gathers
+    # per axis); warm-up at one eye set serves every viewer only if those are constant. They are
+    # from 160x90 up (front 3, rear 2 per axis; hand-derived bound of the bilinear footprint),
+    # while a 40x24 crop can drop to 2 front y taps for some rings (docs/driver.md).
+    from lfsim.geometry import free_cone_width
+    from lfsim.raymap import build_tables
+    from lfsim.tracking.cone import ConeSpec
+
+    d = Display.prototype().crop(160, 90)
+    pol = ViewConePolicy()
+    for z in (0.45, 1.2):
+        w = free_cone_width(d.pitch_m, z, d.spacing_m)
+        for x, y in ((-0.05, -0.02), (0.05, 0.02)):
+            eyes = np.array([[x - 0.0325, y, z], [x + 0.0325, y, z]])
+            for p, ring in ((1, 0.0), (4, 0.5 * w), (9, 0.013), (9, 0.03)):
+                t = build_tables(pol.eyes(eyes, ConeSpec(0.0, w, ring, p, False)), d)
+                assert [t.inv[k][0].shape[2] for k in ("xF", "yF", "xG", "yG")] == [3, 3, 2, 2], (z, x, y, p, ring)
 
 
 @pytest.mark.filterwarnings("ignore::lfsim.tracking.TrackerWarning")

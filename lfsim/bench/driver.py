@@ -208,10 +208,15 @@ def _varying(width: int, height: int, *, path_name: str, iterations: int, jit: s
     tot = np.array([u.targets_s + u.factorize_s + u.convert_s for u in ups])
     worst = int(np.argmax(tot))
     return {"path": path_name, "size": [width, height], "updates": len(ups), "max_points": max_points,
+            "view_count_sequence": [u.constrained_points for u in ups], "update_s_sequence": tot.tolist(),
             "view_counts_seen": sorted({u.constrained_points for u in ups}),
             "warm_up_s": warm_s, "recordings_after_start_up": FROZEN_STEPS.recordings() - rec0,
             "update_s": {"max": float(tot.max()), "median": float(np.median(tot)),
-                         "max_at_view_count": ups[worst].constrained_points}}
+                         "max_at_view_count": ups[worst].constrained_points},
+            # factorize time per view count (what padding every N to the maximum would cost each update)
+            "factorize_s_median_by_view_count": {
+                str(n): float(np.median([u.factorize_s for u in ups if u.constrained_points == n]))
+                for n in sorted({u.constrained_points for u in ups})}}
 
 
 def _load() -> float:
@@ -226,8 +231,12 @@ def run(quick: bool) -> dict:
     k = 5
     load0 = _load()
     n = 3 if quick else 10
-    old = _case(480, 270, updates=n, iterations=k, jit=jit, path_name="old")
-    new = _case(480, 270, updates=n, iterations=k, jit=jit, path_name="new")
+    # old and new alternate (two rounds unless quick): the shared machine's load drifts between runs
+    rounds = []
+    for _ in range(1 if quick else 2):
+        rounds.append((_case(480, 270, updates=n, iterations=k, jit=jit, path_name="old"),
+                       _case(480, 270, updates=n, iterations=k, jit=jit, path_name="new")))
+    old, new = rounds[-1]
     full = _case(1920, 1080, updates=1 if quick else 5, iterations=k, jit=jit, path_name="new", grid=False)
     vw, vh, mp, dur = (160, 90, 4, 0.6) if quick else (480, 270, 9, 0.7)
     var_old = _varying(vw, vh, path_name="old", iterations=k, jit=jit, max_points=mp, duration_s=dur)
@@ -257,8 +266,21 @@ def run(quick: bool) -> dict:
         print(f"  {r['path']}: {r['updates']} updates, max update {1e3 * r['update_s']['max']:.0f} ms "
               f"(at N = {r['update_s']['max_at_view_count']}), median {1e3 * r['update_s']['median']:.0f} ms, "
               f"recordings after start-up {r['recordings_after_start_up']}, warm-up {r['warm_up_s']:.1f} s")
+    if var_old["view_count_sequence"] == var_new["view_count_sequence"]:
+        # same poses, same view counts, update by update: the old path's excess is its compile stall
+        stall = np.array(var_old["update_s_sequence"]) - np.array(var_new["update_s_sequence"])
+        i = int(np.argmax(stall))
+        print(f"  compile stall of the old path (old − new, same update): max {1e3 * stall[i]:.0f} ms at update {i} "
+              f"(N = {var_old['view_count_sequence'][i]}), {int(np.sum(stall > 0.5))} updates over 0.5 s")
+        var_old["stall_max_s"] = float(stall[i])
+    print("  update rate ratio new/old at 480x270 per round: "
+          + ", ".join(f"{b['update_rate_hz'] / a['update_rate_hz']:.2f} ({a['update_rate_hz']:.2f} → "
+                      f"{b['update_rate_hz']:.2f} Hz)" for a, b in rounds))
+    by_n = var_new["factorize_s_median_by_view_count"]
+    print("  factorize (new, median) by view count: " + ", ".join(f"N = {n}: {1e3 * v:.0f} ms" for n, v in by_n.items()))
     return {"section": "driver", "load_average": [load0, load1], "cpus": os.cpu_count(),
             "cases": [old, new, full], "varying_view_count": [var_old, var_new],
+            "rounds_480": [{"old_hz": a["update_rate_hz"], "new_hz": b["update_rate_hz"]} for a, b in rounds],
             "ratios_new_over_old_480": {"update_rate": new["update_rate_hz"] / old["update_rate_hz"],
                                         "factorize_s": new["parts_s"]["factorize_s"] / old["parts_s"]["factorize_s"],
                                         "targets_s": new["parts_s"]["targets_s"] / old["parts_s"]["targets_s"]},

@@ -319,7 +319,7 @@ def _run_live(args, calibration) -> int:
     from ..driver.live import LiveLoop
     from ..driver.recording import Recorder
     from ..geometry import Display
-    from ..live_sources import ViewsLookup, factorize_masks, target_source
+    from ..live_sources import PersistentSolver, ViewsLookup, target_source
     from ..tracking import SimulatedTracker, TrackerCalibration, TrackerWarning, ViewConePolicy, make_tracker
 
     if args.rank < 1 or args.iterations < 1:
@@ -360,9 +360,11 @@ def _run_live(args, calibration) -> int:
                                          "iterations": args.iterations, "method": args.method, "fps": fps,
                                          "cone": {"enabled": cone.enabled, "k_sigma": cone.k_sigma}},
                            masks_every=args.record_masks_every)
-        loop = LiveLoop(tracker, source, display, player, factorize=factorize_masks, rank=args.rank, beta=beta,
+        loop = LiveLoop(tracker, source, display, player, factorize=PersistentSolver(), rank=args.rank, beta=beta,
                         iterations=args.iterations, method=args.method, cone=cone, recorder=rec,
                         fk={"backend": args.backend})
+        warm = loop.warm_up()              # every view count of the cone policy: no compile after start-up
+        print(f"lfsim drive: warmed up view counts {warm['view_counts']} in {warm['total_s']:.1f} s", file=sys.stderr)
         print(f"lfsim drive: live on {display.width}x{display.height} ({source.describe()['kind']} targets), "
               f"tracker {tracker.describe()['kind']}"
               + (f" on port {tracker.port}" if hasattr(tracker, "port") else "") + f", {duration:g} s",

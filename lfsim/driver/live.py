@@ -211,7 +211,8 @@ class LiveLoop:
         defaults), so without a warm-up the first update at each new cone size stalls. Here one
         factorization of ``iterations`` iterations is run per view count at ``eyes`` with the
         rings the policy would place (ring radius ``(p − 1)·w/2π`` for ``p`` points per eye, w
-        the free cone width), through the injected source and solver. With a solver that keeps
+        the free cone width; the largest count also at ``max_radius_m``), through the injected
+        source and solver. With a solver that keeps
         its cores (:class:`lfsim.live_sources.PersistentSolver`) the cores and their frozen
         steps are then ready; with :func:`lfsim.live_sources.factorize_masks` the compiled
         kernels and recordings are (the per-update core set-up remains). The loop's state (masks
@@ -219,10 +220,14 @@ class LiveLoop:
 
         Parameters
         ----------
-        eyes : (E, 3) float, metres, optional
-            Tracked eyes to warm up at (default: the tracker's IPD, centred, at the default
-            viewing distance 0.75 m). Tap counts depend weakly on the eyes' distance; warm up
-            near where the viewer sits.
+        eyes : (E, 3) or (S, E, 3) float, metres, optional
+            Tracked eyes to warm up at, or ``S`` such sets (each view count is warmed at every
+            set; default: the tracker's IPD, centred, at the default viewing distance 0.75 m).
+            The recordings are also keyed by the tap counts of the tables (the most view pixels
+            any texel gathers per axis), which can depend on where the eyes are: constant over
+            0.35–3 m and ±10 cm at 160×90 and 480×270, but on a 40×24 crop an eye set 2 cm
+            below centre drops the front layer's y count 3 → 2 (one more recording per view
+            count). Pass sets spanning the tracking volume to cover such cases.
         iterations : int
             Iterations per warm-up factorization (1 records the step).
 
@@ -240,18 +245,31 @@ class LiveLoop:
         if eyes is None:
             ipd = float(getattr(self.tracker, "ipd_m", DEFAULT_IPD_M))
             eyes = [[-0.5 * ipd, 0.0, DEFAULT_VIEW_DISTANCE_M], [0.5 * ipd, 0.0, DEFAULT_VIEW_DISTANCE_M]]
-        e = check_eyes(eyes, display=self.display)
-        w = free_cone_width(self.display.pitch_m, float(e[:, 2].mean()), self.display.spacing_m)
-        seconds = {}
+        sets = np.asarray(eyes, dtype=np.float64)
+        if sets.ndim == 2:
+            sets = sets[None]
+        if sets.ndim != 3 or sets.shape[0] < 1:
+            raise ValueError(f"warm_up: eyes must be (E, 3) or (S, E, 3) metres, got shape {sets.shape}")
+        seconds: dict = {}
         t_all = time.perf_counter()
-        for p in self.cone.points_per_eye_options():
-            ring = 0.0 if p == 1 else min(self.cone.max_radius_m, (p - 1) * w / (2 * np.pi))
-            pts = self.cone.eyes(e, ConeSpec(0.0, w, ring, p, False))
-            t = time.perf_counter()
-            targets = self.source.targets(pts)
-            self._factorize(targets, pts, self.display, rank=self.rank, beta=self.beta, iterations=int(iterations),
-                            method=self.method, init=None, seed=self.seed, **self.fk)
-            seconds[int(pts.shape[0])] = time.perf_counter() - t
+        for e in sets:
+            e = check_eyes(e, display=self.display)
+            w = free_cone_width(self.display.pitch_m, float(e[:, 2].mean()), self.display.spacing_m)
+            options = self.cone.points_per_eye_options()
+            # ring radii of each count: up to (p - 1)·w/2π, and for the largest count every radius
+            # up to max_radius_m (the widest ring reaches other texels: warmed at both ends)
+            rings = [(p, 0.0 if p == 1 else min(self.cone.max_radius_m, (p - 1) * w / (2 * np.pi)))
+                     for p in options]
+            if options[-1] > 1:
+                rings.append((options[-1], self.cone.max_radius_m))
+            for p, ring in rings:
+                pts = self.cone.eyes(e, ConeSpec(0.0, w, ring, p, False))
+                t = time.perf_counter()
+                targets = self.source.targets(pts)
+                self._factorize(targets, pts, self.display, rank=self.rank, beta=self.beta,
+                                iterations=int(iterations), method=self.method, init=None, seed=self.seed, **self.fk)
+                n = int(pts.shape[0])
+                seconds[n] = seconds.get(n, 0.0) + time.perf_counter() - t
         self.warmed = {"view_counts": list(seconds), "seconds": seconds, "total_s": time.perf_counter() - t_all}
         return self.warmed
 
