@@ -171,9 +171,11 @@ def test_cli_silent_tracker_fails_with_one_line_naming_tracker_and_timeout(capsy
     rc = main(["drive", "--live", "planes", "--crop", "16x12", "--panel-size", "16x12", "--headless",
                "--tracker", "udp:0", "--tracker-timeout", "0.3", "--duration", "60"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 2 and err[0].startswith("lfsim drive: live on 16x12")
-    assert err[1].startswith("lfsim drive: error: tracker opentrack UDP 127.0.0.1:")
-    assert "delivered no valid pose within 0.3 s" in err[1] and "--tracker-timeout" in err[1]
+    # status lines (warm-up, "live on ..."), then exactly one error line
+    assert rc == 2 and any(line.startswith("lfsim drive: live on 16x12") for line in err[:-1])
+    assert sum(": error: " in line for line in err) == 1
+    assert err[-1].startswith("lfsim drive: error: tracker opentrack UDP 127.0.0.1:")
+    assert "delivered no valid pose within 0.3 s" in err[-1] and "--tracker-timeout" in err[-1]
 
 
 # ---------------------------------------------------------------- a plausible datagram too near
