@@ -115,6 +115,18 @@ def test_warm_start(setup):
     assert lfsim.load_masks(setup["tmp"] / "warm.exr").extra["init"] == str(setup["out"])
 
 
+def test_named_start_on_the_command_line(setup):
+    """``--init split`` is the library's named start (not a file name), recorded in the metrics."""
+    out, met = setup["tmp"] / "split.exr", setup["tmp"] / "split.json"
+    rc = main(["factorize", str(setup["vpath"]), "--rank", str(T), "--beta-paper", "0.4", "--iterations", "3",
+               "--init", "split", "--method", "mm-jacobi", "--out", str(out), "--metrics", str(met), "--quiet"])
+    assert rc == 0
+    lib = factorize(setup["views"], setup["eyes"], setup["display"], rank=T, beta=0.4 / T, iterations=3,
+                    init="split", method="mm-jacobi")
+    np.testing.assert_array_equal(lfsim.load_masks(out).front, lib.masks.front)
+    assert json.loads(met.read_text())["init"] == "split"
+
+
 def test_evaluate_matches_factorize_metrics(setup, capsys, tmp_path):
     js = tmp_path / "eval.json"
     rc = main(["evaluate", str(setup["out"]), str(setup["vpath"]), "--json", str(js)])

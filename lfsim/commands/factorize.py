@@ -33,7 +33,8 @@ def add_parser(subparsers):
     p = subparsers.add_parser(
         "factorize", help="factorize a views file into T front/rear masks",
         description="Factorize the target views of VIEWS into T time-multiplexed front and rear "
-                    "masks (weighted multiplicative updates) and write a mask file.")
+                    "masks with a registered method (the paper's multiplicative updates by default) and "
+                    "write a mask file.")
     p.add_argument("views", metavar="VIEWS", help="views file (lfsim-views EXR, e.g. from lfsim render)")
     p.add_argument("--rank", "-T", type=int, required=True, metavar="T", help="number of sub-frames T (>= 1)")
     add_beta_flags(p, required=True)
@@ -41,7 +42,9 @@ def add_parser(subparsers):
     p.add_argument("--iterations", "-k", type=int, required=True, metavar="K", help="iterations (>= 1)")
     p.add_argument("--method", "-m", default="exact", metavar="M",
                    help="factorization method (default: exact; the registry lfsim.METHODS)")
-    p.add_argument("--init", metavar="MASKS", help="warm start from this mask file (same display and rank)")
+    p.add_argument("--init", metavar="MASKS|START",
+                   help="warm start from this mask file (same display and rank), or a named start: "
+                        "random (default), split (front = rear = sqrt of the mean target), rank1")
     p.add_argument("--seed", type=int, default=0, help="seed of the random initial masks (default 0)")
     p.add_argument("--out", "-o", required=True, metavar="MASKS", help="output mask file (.exr)")
     add_metrics_flag(p, "PSNR per view, history and timings")
@@ -119,8 +122,14 @@ def run(args) -> int:
     except ValueError as exc:
         raise ValueError(f"--rank {T}: {exc}") from None
 
+    from pathlib import Path
+
+    from ..factorization import INIT_OPTIONS
+
     init = None
-    if args.init:
+    if args.init in INIT_OPTIONS and not Path(args.init).exists():
+        init = args.init                                # a named start, not a file
+    elif args.init:
         init = load_masks(args.init)
         check_same_geometry(init.display, display, what_a=f"--init {args.init}", what_b=f"views {args.views}")
         if init.rank != T:
