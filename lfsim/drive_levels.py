@@ -35,11 +35,17 @@ class DriveCalibration:
         Bits per channel of the panel input.
     name : str
         Where the calibration came from ("gamma 2.2", "tn on-axis", a measurement file, ...).
+    min_level : int
+        Darkest level the inverse may use (the *envelope start*). Off-axis a TN panel's darkest
+        reachable state is often an intermediate drive, not level 0 (dark-end grey inversion);
+        the calibration then starts there: transmittance 0 drives ``min_level`` and no level
+        below it is ever chosen (``response`` below it is flat at ``response[min_level]``).
     """
 
     response: np.ndarray
     bit_depth: int = 8
     name: str = field(default="custom")
+    min_level: int = 0
 
     def __post_init__(self):
         r = np.asarray(self.response, dtype=np.float64).reshape(-1)
@@ -54,6 +60,10 @@ class DriveCalibration:
                              "(grey-level inversion cannot be calibrated away)")
         if r[-1] <= 0:
             raise ValueError(f"calibration '{self.name}': white level must be > 0")
+        if int(self.min_level) != self.min_level or not (0 <= self.min_level < r.size):
+            raise ValueError(f"calibration '{self.name}': min_level must be an integer in [0, {r.size - 1}], "
+                             f"got {self.min_level!r}")
+        object.__setattr__(self, "min_level", int(self.min_level))
         object.__setattr__(self, "response", r / r[-1])
 
     # ------------------------------------------------------------------ constructors
@@ -82,14 +92,15 @@ class DriveCalibration:
     def drive_levels(self, transmittance) -> np.ndarray:
         """Integer drive levels whose response is nearest to ``transmittance`` (any shape).
 
-        Values below the black level map to level 0; values are clipped to [0, 1] first.
+        Values below the black level map to the darkest usable level (:attr:`min_level`, 0
+        unless the response inverts at the dark end); values are clipped to [0, 1] first.
         """
         t = np.clip(np.asarray(transmittance, dtype=np.float64), 0.0, 1.0)
         r = self.response
         hi = np.clip(np.searchsorted(r, t, side="left"), 1, r.size - 1)
         lo = hi - 1
         pick = np.where(np.abs(r[lo] - t) <= np.abs(r[hi] - t), lo, hi)
-        return pick.astype(self.dtype)
+        return np.maximum(pick, self.min_level).astype(self.dtype)
 
     def transmittance(self, levels) -> np.ndarray:
         """Relative transmittance produced by integer drive ``levels`` (float32, same shape)."""
@@ -100,11 +111,13 @@ class DriveCalibration:
 
     # ------------------------------------------------------------------ (de)serialisation
     def to_dict(self) -> dict:
-        return {"name": self.name, "bit_depth": self.bit_depth, "response": self.response.tolist()}
+        return {"name": self.name, "bit_depth": self.bit_depth, "min_level": self.min_level,
+                "response": self.response.tolist()}
 
     @classmethod
     def from_dict(cls, d: dict, *, source: str = "calibration") -> "DriveCalibration":
         try:
-            return cls(np.asarray(d["response"], dtype=np.float64), int(d["bit_depth"]), str(d.get("name", source)))
+            return cls(np.asarray(d["response"], dtype=np.float64), int(d["bit_depth"]), str(d.get("name", source)),
+                       int(d.get("min_level", 0)))
         except KeyError as exc:
             raise ValueError(f"{source}: missing field {exc.args[0]!r}") from None

@@ -44,3 +44,15 @@ def test_dict_round_trip():
     np.testing.assert_array_equal(d.response, c.response)
     with pytest.raises(ValueError, match="missing field"):
         DriveCalibration.from_dict({"bit_depth": 8})
+
+
+def test_min_level_is_never_undercut_by_hand():
+    # 3-bit panel whose levels 0..2 are the (flattened) dark end: usable from level 2 on
+    r = np.array([0.05, 0.05, 0.05, 0.2, 0.4, 0.6, 0.8, 1.0])
+    cal = DriveCalibration(r, 3, "dark end", min_level=2)
+    np.testing.assert_array_equal(cal.drive_levels([0.0, 0.05, 0.1, 0.2, 1.0]), [2, 2, 2, 3, 7])
+    assert DriveCalibration(r, 3).drive_levels(0.0) == 0          # without it: the black drive
+    assert DriveCalibration.from_dict(cal.to_dict()).min_level == 2
+    assert DriveCalibration.from_dict({"response": r.tolist(), "bit_depth": 3}).min_level == 0
+    with pytest.raises(ValueError, match="min_level must be an integer in \\[0, 7\\], got 8"):
+        DriveCalibration(r, 3, min_level=8)

@@ -197,3 +197,20 @@ def test_calibration_flags_reject_bad_input(cli_files, argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_drive_calibration_starts_at_the_darkest_level_off_axis():
+    """The panel calibration behind ``lfsim panel`` starts where the direction-averaged response
+    is darkest: on axis at the black drive, 44° to the side at an intermediate level."""
+    from lfsim.stack import drive_calibration, layer_response
+
+    stack = _stack(levels=9, grid=5)
+    on = drive_calibration(stack, bit_depth=6)
+    assert on.min_level == 0 and on.drive_levels(0.0) == 0
+    s = math.sin(math.radians(44.0))
+    d = np.array([[s, 0.0]])
+    off = drive_calibration(stack, directions=d, bit_depth=6)
+    r = layer_response(stack, np.linspace(0.0, 1.0, 64), d, layer="rear", channel=1).mean(axis=0)
+    assert 0 < off.min_level == int(np.argmin(r)) < 63
+    assert off.drive_levels(0.0) == off.min_level and "dark-end inversion" in off.name
+    assert np.all(off.drive_levels(np.linspace(0, 1, 101)) >= off.min_level)

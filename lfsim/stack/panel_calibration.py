@@ -92,12 +92,15 @@ def drive_calibration(stack: LCDStack | None = None, *, layer: str = "rear", dir
         raise ValueError(f"bit_depth must be an integer in [1, 16], got {bit_depth!r}")
     codes = np.linspace(0.0, 1.0, 2 ** int(bit_depth))
     r = layer_response(stack, codes, directions, layer=layer, channel=channel).mean(axis=0)
-    env = np.maximum.accumulate(r)
+    env, start = monotone_branch(r)                   # from the darkest level up (issue 11)
+    start = int(start)
     where = "on-axis" if directions is None else f"{np.atleast_2d(directions).shape[0]} direction(s)"
     name = f"tn {layer} {'RGB'[channel]} {where}"
-    if np.any(env > r * (1 + 1e-9) + 1e-12):
+    if start > 0:
+        name += f" (from level {start}: dark-end inversion)"
+    if np.any(env[start:] > r[start:] * (1 + 1e-9) + 1e-12):
         name += " (monotone envelope: grey-level inversion)"
-    return DriveCalibration(env, int(bit_depth), name)
+    return DriveCalibration(env, int(bit_depth), name, min_level=start)
 
 
 def calibration_residual(stack: LCDStack | None, directions, *, layer: str = "rear", channel: int = 1,
