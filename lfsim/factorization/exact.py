@@ -428,11 +428,12 @@ class ExactCore(RayOperator):
                         else extra_row(num, den))
         return num, den
 
-    def _adjoint_sums(self, layer: str, ray, q):
+    def _adjoint_sums(self, layer: str, ray, q, n_sums: int = 2):
         """Gather adjoint: ``A_Xᵀ`` of ``W g βL`` (num) and ``W g² R`` (den).
 
         Lane ``q`` handles texel row ``l = q // W`` and column ``perm[q mod W]``; returns
-        ``(num, den, texel index)``.
+        ``(num, den, texel index)``. A subclass whose :meth:`_texel_body` accumulates more sums
+        per texel asks for them with ``n_sums`` (``mm-jacobi``: its majoriser D as a third).
         """
         dr, m = self.dr, self.m
         W, HW, C = self.W, self.HW, self.C
@@ -440,24 +441,22 @@ class ExactCore(RayOperator):
         l = q // W
         k = dr.gather(m.UInt32, self.tab["px" + layer], q - l * W)
         texel = l * W + k
-        num = [dr.zeros(m.Float, n) for _ in range(C)]
-        den = [dr.zeros(m.Float, n) for _ in range(C)]
+        sums = tuple([dr.zeros(m.Float, n) for _ in range(C)] for _ in range(n_sums))
         opt = self.options
         if self.N <= (opt.unroll_views_rear if layer == "G" else opt.unroll_views):
             for i in range(self.N):
-                num, den = self._texel_body(layer, i, l, k, ray, num, den)
+                sums = tuple(self._texel_body(layer, i, l, k, ray, *sums))
         else:
             N = self.N
 
-            def cond(i, num, den):
+            def cond(i, *sums):
                 return i < N
 
-            def body(i, num, den):
-                num, den = self._texel_body(layer, i, l, k, ray, num, den)
-                return i + 1, num, den
+            def body(i, *sums):
+                return (i + 1, *self._texel_body(layer, i, l, k, ray, *sums))
 
-            _, num, den = dr.while_loop(state=(dr.zeros(m.UInt32, n), num, den), cond=cond, body=body)
-        return num, den, texel
+            _, *sums = dr.while_loop(state=(dr.zeros(m.UInt32, n), *sums), cond=cond, body=body)
+        return (*sums, texel)
 
     def texel_pass(self, layer: str, ray):
         """Multiplicative update of ``layer`` from the ray packets of the other layer."""

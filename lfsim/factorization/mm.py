@@ -153,32 +153,8 @@ class MMCore(ExactCore):
 
     def _adjoint_sums3(self, layer: str, ray, ones, q):
         """``(num, den, D, texel)``: the gather adjoint of ``W g βL``, ``W g² R`` and ``W g² R₁``."""
-        dr, m = self.dr, self.m
-        W, HW, C = self.W, self.HW, self.C
-        n = HW
-        l = q // W
-        k = dr.gather(m.UInt32, self.tab["px" + layer], q - l * W)
-        texel = l * W + k
-        num = [dr.zeros(m.Float, n) for _ in range(C)]
-        den = [dr.zeros(m.Float, n) for _ in range(C)]
-        dsum = [dr.zeros(m.Float, n) for _ in range(C)]
         self._texel_ones = ones
-        opt = self.options
-        if self.N <= (opt.unroll_views_rear if layer == "G" else opt.unroll_views):
-            for i in range(self.N):
-                num, den, dsum = self._texel_body(layer, i, l, k, ray, num, den, dsum)
-        else:
-            N = self.N
-
-            def cond(i, num, den, dsum):
-                return i < N
-
-            def body(i, num, den, dsum):
-                num, den, dsum = self._texel_body(layer, i, l, k, ray, num, den, dsum)
-                return i + 1, num, den, dsum
-
-            _, num, den, dsum = dr.while_loop(state=(dr.zeros(m.UInt32, n), num, den, dsum), cond=cond, body=body)
-        return num, den, dsum, texel
+        return self._adjoint_sums(layer, ray, q, n_sums=3)
 
     def texel_pass(self, layer: str, ray, ones=None):
         """MM update of ``layer`` from the other layer's ray packets ``ray`` and its ``W g² R₁ / T``
