@@ -285,12 +285,16 @@ class AdamCore(RayOperator):
 def run(prob: Problem, *, backend=None, callback=None, history_psnr=True,
         options: CoreOptions | None = None) -> FactorizeResult:
     """Factorize ``prob`` with projected Adam on Dr.Jit AD (``options``: :class:`CoreOptions`)."""
-    core = AdamCore(prob, backend, history_psnr=history_psnr, options=options)
+    return _solve(AdamCore(prob, backend, history_psnr=history_psnr, options=options), prob, "adam-ad", callback)
+
+
+def _solve(core, prob: Problem, method: str, callback) -> FactorizeResult:
+    """Upload the start (floored at :data:`FLOOR`), iterate ``core`` and package the result."""
     core.upload_layers(np.maximum(prob.front0, FLOOR), np.maximum(prob.rear0, FLOOR))
     e0, hist = core.iterate(prob.iterations, callback)
     front, rear = core.download_layers()
-    return FactorizeResult(masks=_masks(prob, front, rear, "adam-ad"), history=hist, initial_energy=e0,
-                           method="adam-ad", backend=core.backend,
+    return FactorizeResult(masks=_masks(prob, front, rear, method), history=hist, initial_energy=e0,
+                           method=method, backend=core.backend,
                            unclamped=None if prob.clamp else (front, rear))
 
 
@@ -413,10 +417,4 @@ def run_apg(prob: Problem, *, backend=None, callback=None, history_psnr=True,
         if getattr(options, name) != getattr(DEFAULT_OPTIONS, name):
             raise ValueError(f"option {name}={getattr(options, name)!r} does not apply to method 'apg-ad' "
                              "(it is a parameter of 'adam-ad')")
-    core = APGCore(prob, backend, history_psnr=history_psnr, options=options)
-    core.upload_layers(np.maximum(prob.front0, FLOOR), np.maximum(prob.rear0, FLOOR))
-    e0, hist = core.iterate(prob.iterations, callback)
-    front, rear = core.download_layers()
-    return FactorizeResult(masks=_masks(prob, front, rear, "apg-ad"), history=hist, initial_energy=e0,
-                           method="apg-ad", backend=core.backend,
-                           unclamped=None if prob.clamp else (front, rear))
+    return _solve(APGCore(prob, backend, history_psnr=history_psnr, options=options), prob, "apg-ad", callback)
