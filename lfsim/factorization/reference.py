@@ -121,6 +121,21 @@ class ReferenceOperator:
         return self.forward(X, other) if layer == "front" else self.forward(other, X)
 
 
+def _weighted_problem(op: ReferenceOperator, views, beta, ray_gain):
+    """``(W, g, W g βL, energy)`` of the weighted least-squares problem, float64, with
+    ``energy(R) = ½ Σ W (βL − g R)²`` (``W``, ``g`` broadcast to ``(N, H, W, 1|3)``)."""
+    N, H, W = op.N, op.H, op.W
+    L = np.asarray(views, dtype=np.float64)
+    b = np.broadcast_to(np.asarray(beta, dtype=np.float64), (N, H, W))[..., None]
+    Wm = op.mask[..., None].astype(np.float64)
+    g = 1.0 if ray_gain is None else np.broadcast_to(np.asarray(ray_gain, np.float64), (N, H, W, 3))
+
+    def energy(R):
+        return 0.5 * float(np.sum(Wm * (b * L - g * R) ** 2))
+
+    return Wm, g, Wm * g * b * L, energy
+
+
 def reference_factorize(views, eyes, display: Display, *, front, rear, beta, iterations: int,
                         mask=None, ray_gain=None, eps: float = 1e-9, clamp: bool = True,
                         op: ReferenceOperator | None = None):
@@ -150,17 +165,9 @@ def reference_factorize(views, eyes, display: Display, *, front, rear, beta, ite
     initial_energy : float
     """
     op = op or ReferenceOperator(eyes, display, mask)
-    N, H, W = op.N, op.H, op.W
-    L = np.asarray(views, dtype=np.float64)
-    b = np.broadcast_to(np.asarray(beta, dtype=np.float64), (N, H, W))[..., None]
-    Wm = op.mask[..., None].astype(np.float64)
-    g = 1.0 if ray_gain is None else np.broadcast_to(np.asarray(ray_gain, np.float64), (N, H, W, 3))
-    BL = Wm * g * b * L                                  # W g βL
+    Wm, g, BL, energy = _weighted_problem(op, views, beta, ray_gain)
     F = np.array(front, dtype=np.float64)
     G = np.array(rear, dtype=np.float64)
-
-    def energy(R):
-        return 0.5 * float(np.sum(Wm * (b * L - g * R) ** 2))
 
     R = op.forward(F, G)
     e0 = energy(R)
@@ -196,18 +203,10 @@ def reference_mm_factorize(views, eyes, display: Display, *, front, rear, beta, 
     ω. Parameters and returns as :func:`reference_factorize` (no ``eps``).
     """
     op = op or ReferenceOperator(eyes, display, mask)
-    N, H, W = op.N, op.H, op.W
-    L = np.asarray(views, dtype=np.float64)
-    b = np.broadcast_to(np.asarray(beta, dtype=np.float64), (N, H, W))[..., None]
-    Wm = op.mask[..., None].astype(np.float64)
-    g = 1.0 if ray_gain is None else np.broadcast_to(np.asarray(ray_gain, np.float64), (N, H, W, 3))
-    BL = Wm * g * b * L
+    Wm, g, BL, energy = _weighted_problem(op, views, beta, ray_gain)
     F = np.array(front, dtype=np.float64)
     G = np.array(rear, dtype=np.float64)
     ones = np.ones_like(F)
-
-    def energy(R):
-        return 0.5 * float(np.sum(Wm * (b * L - g * R) ** 2))
 
     def update(X, num, den, D):
         step = np.divide(num - den, D, out=np.zeros_like(X), where=D > 0)
