@@ -45,16 +45,6 @@ __all__ = ["run_case", "CASE_KINDS", "clean_reference", "targets_with_noise", "c
            "conventional_views_for_fov", "beta_of", "base_case"]
 
 
-def _factorize(*args, **kwargs):
-    """:func:`lfsim.factorization.factorize` (imported on first use). Safe on the threads of
-    ``lfsim figures --workers N``: the core's process-wide state (frozen steps, the active core
-    of each thread, the gc pause) is :class:`lfsim.factorization.exact.FrozenSteps`, locked and
-    per thread (docs/factorization.md, "Frozen steps and threads")."""
-    from .. import factorization
-
-    return factorization.factorize(*args, **kwargs)
-
-
 # ----------------------------------------------------------------------------- building blocks
 #: Scene keys that matter per target source (others are dropped from a case, so that e.g. a
 #: ``[quick]`` switch to synthetic targets does not carry render settings into the case key).
@@ -265,6 +255,7 @@ def _nz(eyes, display) -> int:
 # ----------------------------------------------------------------------------- case kinds
 def factorize_case(case: dict) -> dict:
     """Targets → factorize → perceived views through the stack → PSNR (see module docstring)."""
+    from ..factorization import factorize
     from ..geometry import perceived_fov_deg
 
     display = case_display(case)
@@ -282,12 +273,12 @@ def factorize_case(case: dict) -> dict:
     if case.get("warmup"):
         # same shapes, 2 iterations: compiles (and caches) the kernels so the timed run measures iterations only
         t0 = time.perf_counter()
-        _factorize(targets, eyes, display, rank=rank, beta=beta, iterations=2, method=fact.method,
+        factorize(targets, eyes, display, rank=rank, beta=beta, iterations=2, method=fact.method,
                   init=init, seed=int(fact.seed))
         t_compile = time.perf_counter() - t0
     gain, params = _viewer_compensation(case, model, eyes, display)
     t0 = time.perf_counter()
-    res = _factorize(targets, eyes, display, rank=rank, beta=beta, iterations=int(fact.iterations),
+    res = factorize(targets, eyes, display, rank=rank, beta=beta, iterations=int(fact.iterations),
                     method=fact.method, init=init, seed=int(fact.seed), ray_gain=gain)
     t_fact = time.perf_counter() - t0
     masks = res.masks
@@ -328,6 +319,7 @@ def factorize_case(case: dict) -> dict:
 
 def sequence_case(case: dict) -> dict:
     """A head moving along ``path_cm`` (x from, to) over ``frames``; ``k`` warm iterations per frame."""
+    from ..factorization import factorize
     display = case_display(case)
     seq = Sequence.of(case.get("sequence"), where="case [sequence]")
     fact = Factorize.of(case.get("factorize"), where="case [factorize]")
@@ -350,7 +342,7 @@ def sequence_case(case: dict) -> dict:
         cold = masks is None or bool(seq.cold)
         k = int(seq.cold_iterations) if cold else int(seq.k)
         t0 = time.perf_counter()
-        res = _factorize(targets, eyes_opt, display, rank=rank, beta=beta, iterations=k,
+        res = factorize(targets, eyes_opt, display, rank=rank, beta=beta, iterations=k,
                         method=fact.method, init=None if cold else masks,
                         seed=int(fact.seed), history_psnr=False)
         secs.append(time.perf_counter() - t0)
@@ -370,13 +362,14 @@ def sequence_case(case: dict) -> dict:
 
 def rung_cost_case(case: dict) -> dict:
     """Factorize once (ideal model), then time and score each stack model rung at the eyes."""
+    from ..factorization import factorize
     display = case_display(case)
     eyes, ev = case_eyes(case)
     fact = Factorize.of(case.get("factorize"), where="case [factorize]")
     rank = int(fact.rank)
     beta, beta_paper = fact.betas()
     targets = case_targets(case.get("scene", {}), eyes, display)
-    res = _factorize(targets, eyes, display, rank=rank, beta=beta, iterations=int(fact.iterations),
+    res = factorize(targets, eyes, display, rank=rank, beta=beta, iterations=int(fact.iterations),
                     method=fact.method, seed=int(fact.seed))
     rows = []
     for model in case["models"]:
@@ -453,11 +446,12 @@ def cone_grid(eye, radius_m: float, grid: int) -> np.ndarray:
 
 def _factorize_for(case: dict, eyes, display):
     """(result, targets noise PSNR, β, β_paper, rank, model) of a case's factorization at ``eyes``."""
+    from ..factorization import factorize
     fact = Factorize.of(case.get("factorize"), where="case [factorize]")
     beta, beta_paper = fact.betas()
     model = Stack.of(case.get("stack"), where="case [stack]").model
     targets, noise = targets_with_noise(case.get("scene", {}), eyes, display)
-    res = _factorize(targets, eyes, display, rank=int(fact.rank), beta=beta, iterations=int(fact.iterations),
+    res = factorize(targets, eyes, display, rank=int(fact.rank), beta=beta, iterations=int(fact.iterations),
                      method=fact.method, seed=int(fact.seed), history_psnr=False)
     return res, noise, beta, beta_paper, int(fact.rank), model
 
