@@ -217,7 +217,9 @@ def test_demo_cli_only_parses_and_calls_run_demo(monkeypatch, tmp_path, capsys):
 
     def fake(out, **kw):
         seen.update(out=out, **kw)
-        return {"psnr_db": {"ideal": {"left": 30.0, "right": 31.0, "mean": 30.5}}, "files": []}
+        return {"psnr_db": {"ideal": {"left": 30.0, "right": 31.0, "mean": 30.5}},
+                "clean_psnr_db": {"ideal": {"left": 29.0, "right": 29.5, "mean": 29.25}},
+                "target_noise_psnr_db": {"left": 40.0, "right": 41.0, "mean": 40.5}, "files": []}
 
     monkeypatch.setattr(lfsim.pipeline, "run_demo", fake)
     assert main(["demo", "-o", str(tmp_path / "d"), "--crop", "32x24+10+20", "--viewer-cm", "1,0,70",
@@ -226,7 +228,10 @@ def test_demo_cli_only_parses_and_calls_run_demo(monkeypatch, tmp_path, capsys):
     assert seen == {"out": str(tmp_path / "d"), "scene": "plane", "crop": [32, 24, 10, 20], "head_m": [0.01, 0.0, 0.7],
                     "ipd_m": 0.06, "rank": 2, "iterations": 3, "method": "exact", "model": "tn", "spp": 2,
                     "params": {"a": "b"}, "log": seen["log"], "beta": 0.1}
-    assert "PSNR (ideal): left 30.00 dB, right 31.00 dB" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert ("PSNR (ideal) vs targets: left 30.00 dB, right 31.00 dB; clean (noise-corrected, independent "
+            "reference): left 29.00 dB, right 29.50 dB") in printed
+    assert "targets' own render noise: left 40.00 dB, right 41.00 dB" in printed
     seen.clear()
     assert main(["demo", "-o", str(tmp_path / "d")]) == 0                     # defaults: paper β 0.5
     assert seen["beta_paper"] == 0.5 and "beta" not in seen and seen["crop"] == [480, 270]

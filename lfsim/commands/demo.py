@@ -90,6 +90,15 @@ def run(args) -> int:
         say(f"  {out / name}")
     if args.metrics:
         say(f"  {args.metrics}")
+    clean = rec.get("clean_psnr_db", {})
+    noise = rec.get("target_noise_psnr_db")
     for k, v in rec["psnr_db"].items():
-        say(f"PSNR ({k}): left {v['left']:.2f} dB, right {v['right']:.2f} dB")
+        line = f"PSNR ({k}) vs targets: left {v['left']:.2f} dB, right {v['right']:.2f} dB"
+        if k in clean:
+            line += (f"; clean (noise-corrected, independent reference): left {clean[k]['left']:.2f} dB, "
+                     f"right {clean[k]['right']:.2f} dB")
+        say(line)
+    if noise:
+        say(f"targets' own render noise: left {noise['left']:.2f} dB, right {noise['right']:.2f} dB "
+            f"(PSNR vs targets above this measures how well the display reproduces the noise)")
     return 0
