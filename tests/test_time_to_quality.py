@@ -221,12 +221,14 @@ def test_experiment_file_loads_full_and_quick():
     for quick in (False, True):
         exp = load_experiment(EXPERIMENTS_DIR / "time_to_quality.toml", quick=quick)
         cs = ttq.cases(exp)
-        # full: one (crop, rank) pair × 5 runs; quick: 1 crop × 2 ranks × 2 runs
-        assert len(cs) == (1 * 5 if not quick else 1 * 1 * 2 * 2)
+        # full: fairy 4 (crop, rank) pairs + glasses 1, × 5 runs; quick: 1 crop × 2 ranks × 2 runs
+        assert len(cs) == (5 * 5 if not quick else 1 * 1 * 2 * 2)
         assert all(c["kind"] == "time_to_quality" for c in cs)
     full = ttq.cases(load_experiment(EXPERIMENTS_DIR / "time_to_quality.toml"))
-    assert {(c["scene"]["name"], c["scene"]["noise_target_db"]) for c in full} == {("fairy", 38.0)}
-    assert {(*c["display"]["crop"], c["factorize"]["rank"]) for c in full} == {(480, 270, 4)}
+    assert {(c["scene"]["name"], c["scene"]["noise_target_db"]) for c in full} == {("fairy", 38.0), ("glasses", 38.0)}
+    assert {(c["scene"]["name"], *c["display"]["crop"], c["factorize"]["rank"]) for c in full} == {
+        ("fairy", 480, 270, 2), ("fairy", 480, 270, 4), ("fairy", 480, 270, 8), ("fairy", 960, 540, 4),
+        ("glasses", 480, 270, 4)}
 
 
 def test_pairs_outside_crops_times_ranks_are_refused():
@@ -234,6 +236,26 @@ def test_pairs_outside_crops_times_ranks_are_refused():
     exp.config["sweep"]["pairs"] = [[480, 270, 4], [640, 360, 4]]
     with pytest.raises(ValueError, match=r"pairs: \[640, 360, 4\] is not a \(crop, rank\)"):
         ttq.cases(exp)
+
+
+@pytest.mark.parametrize("pairs, match", [
+    ([["nope", 480, 270, 4]], r"pairs: scene 'nope' is not a label of scenes \(fairy, glasses\)"),
+    ([["fairy", 480, 270]], r"pairs: entry \['fairy', 480, 270\] must be \[W, H, T\]"),
+    ([[480, 270, 4.5]], r"pairs: entry \[480, 270, 4.5\] must be \[W, H, T\]"),
+    ([["fairy", 960, 540, 3]], r"pairs: \[960, 540, 3\] is not a \(crop, rank\)"),
+])
+def test_bad_pairs_name_the_entry(pairs, match):
+    exp = load_experiment(EXPERIMENTS_DIR / "time_to_quality.toml")
+    exp.config["sweep"]["pairs"] = pairs
+    with pytest.raises(ValueError, match=match):
+        ttq.cases(exp)
+
+
+def test_labelled_pairs_select_one_scene():
+    exp = load_experiment(EXPERIMENTS_DIR / "time_to_quality.toml")
+    exp.config["sweep"]["pairs"] = [["glasses", 960, 540, 8], [480, 270, 2]]
+    got = {(c["scene"]["name"], *c["display"]["crop"], c["factorize"]["rank"]) for c in ttq.cases(exp)}
+    assert got == {("glasses", 960, 540, 8), ("fairy", 480, 270, 2), ("glasses", 480, 270, 2)}
 
 
 @pytest.mark.slow

@@ -77,7 +77,7 @@ EXPERIMENTS_DIR = Path(__file__).resolve().parent / "experiments"
 
 # ----------------------------------------------------------------------------- the schema
 # A key's spec is (type, constraint) with type one of: "int", "float", "str", "bool", "list[int]",
-# "list[float]", "list[str]", "list[table]", "table" (free-form), or a nested dict (a sub-table).
+# "list[float]", "list[str]", "list[table]", "int|str" (either), "list[list[int|str]]", "table" (free-form), or a nested dict (a sub-table).
 # Constraints: None, ("min", x) (>= x), ("gt", x) (> x), ("choices", (...)), ("len", n).
 def _spec(t, c=None):
     return (t, c)
@@ -188,7 +188,7 @@ _SWEEP = {
     "baseline_iterations": _spec("int", ("min", 1)),
     "main_rank": _spec("int", ("min", 1)),
     "reference_methods": _spec("list[str]"),
-    "pairs": _spec("list[list[int]]"),
+    "pairs": _spec("list[list[int|str]]"),
 }
 
 #: One ``[sweep] paths`` entry (figure = "tracking"): head speed (cm per frame, > 0) and frames (>= 2).
@@ -226,6 +226,8 @@ def _type_ok(value, t) -> bool:
         return isinstance(value, (int, float)) and not isinstance(value, bool)
     if t == "str":
         return isinstance(value, str)
+    if t == "int|str":
+        return isinstance(value, str) or _type_ok(value, "int")
     if t == "bool":
         return isinstance(value, bool)
     if t == "table":

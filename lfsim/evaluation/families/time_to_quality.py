@@ -67,8 +67,9 @@ class Sweep(Section):
         A checkpoint.
     main_rank : int
         Rank of the PSNR-vs-time panels (the others go to the bar chart).
-    pairs : tuple of [W, H, T]
-        The (crop, rank) combinations to run (default: every crop at every rank).
+    pairs : tuple of [W, H, T] or ["scene label", W, H, T]
+        The (crop, rank) combinations to run, for every scene or for the labelled one
+        (default: every crop at every rank for every scene).
     """
 
     scenes: tuple = ()
@@ -290,16 +291,39 @@ def _crops(exp: Experiment) -> list[tuple[int, int]]:
     return [(int(c[0]), int(c[1])) for c in crops]
 
 
+def _pairs(exp: Experiment) -> set | None:
+    """``{(scene label or None, W, H, T)}`` of ``[sweep] pairs`` (None: every combination);
+    ValueError naming an entry that is malformed or not a (scene, crop, rank) of the sweep."""
+    sw = sweep_of(Sweep, exp)
+    if not sw.pairs:
+        return None
+    labels = [sl for sl, _ in _scenes(exp)]
+    known = {(cr[0], cr[1], int(r)) for cr in _crops(exp) for r in sw.ranks}
+    out = set()
+    for p in sw.pairs:
+        p = list(p)
+        label = p.pop(0) if len(p) == 4 and isinstance(p[0], str) else None
+        if len(p) != 3 or not all(isinstance(v, int) and not isinstance(v, bool) for v in p):
+            raise ValueError(f"{_where(exp)} pairs: entry {p if label is None else [label, *p]} must be "
+                             "[W, H, T] or [\"scene label\", W, H, T] with integers")
+        if label is not None and label not in labels:
+            raise ValueError(f"{_where(exp)} pairs: scene {label!r} is not a label of scenes ({', '.join(labels)})")
+        if tuple(p) not in known:
+            raise ValueError(f"{_where(exp)} pairs: {p} is not a (crop, rank) of crops × ranks")
+        out.add((label, *p))
+    return out
+
+
 def _index(exp: Experiment) -> list[tuple[str, tuple, int, dict]]:
     """(scene label, crop, rank, run) of each case, in case order."""
     sw = sweep_of(Sweep, exp)
-    pairs = {(int(w), int(h), int(t)) for w, h, t in sw.pairs} if sw.pairs else None
-    if pairs is not None:
-        known = {(cr[0], cr[1], int(r)) for cr in _crops(exp) for r in sw.ranks}
-        for p in sorted(pairs - known):
-            raise ValueError(f"{_where(exp)} pairs: {list(p)} is not a (crop, rank) of crops × ranks")
+    pairs = _pairs(exp)
+
+    def wanted(sl, cr, r):
+        return pairs is None or (None, cr[0], cr[1], r) in pairs or (sl, cr[0], cr[1], r) in pairs
+
     return [(sl, cr, int(r), run) for sl, _ in _scenes(exp) for cr in _crops(exp) for r in sw.ranks
-            if pairs is None or (cr[0], cr[1], int(r)) in pairs for run in _runs(exp)]
+            if wanted(sl, cr, int(r)) for run in _runs(exp)]
 
 
 def cases(exp: Experiment) -> list[dict]:
