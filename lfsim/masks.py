@@ -93,10 +93,13 @@ class Masks:
             a = getattr(self, name)
             if a.ndim != 4 or a.shape[1:] != (H, W, 3) or a.shape[0] < 1:
                 raise ValueError(f"masks.{name} must be (T, {H}, {W}, 3) for a {W}x{H} display, got {a.shape}")
-            if not np.all(np.isfinite(a)):
+            if not a.size:
+                continue
+            lo, hi = float(a.min()), float(a.max())          # NaN propagates into both, ±inf into one
+            if not (np.isfinite(lo) and np.isfinite(hi)):
                 raise ValueError(f"masks.{name} contains non-finite values")
-            if a.size and (a.min() < 0.0 or a.max() > 1.0):
-                raise ValueError(f"masks.{name} must lie in [0, 1], got [{a.min():g}, {a.max():g}]")
+            if lo < 0.0 or hi > 1.0:
+                raise ValueError(f"masks.{name} must lie in [0, 1], got [{lo:g}, {hi:g}]")
         if self.front.shape != self.rear.shape:
             raise ValueError(f"front {self.front.shape} and rear {self.rear.shape} masks differ in shape")
         if not (np.isfinite(self.beta) and self.beta > 0):

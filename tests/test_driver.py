@@ -57,19 +57,30 @@ def test_drive_levels_nearest_response(disp):
     assert np.max(np.abs(back.front - m.front)) <= step / 2 + 1e-6
 
 
-def test_fast_drive_levels_equal_the_calibration(disp):
+@pytest.mark.parametrize("jit", [False, True], ids=["numpy", "drjit"])
+def test_fast_drive_levels_equal_the_calibration(disp, jit, monkeypatch):
+    from lfsim.driver import drive
     from lfsim.driver.drive import drive_levels
+    monkeypatch.setattr(drive, "JIT_MIN_SIZE", 0 if jit else 1 << 60)
     rng = np.random.default_rng(7)
     t = rng.random((2, 30, 40, 3), dtype=np.float32)
     t.flat[:50] = 0.0
     t.flat[50:100] = 1.0
+    # the dark end, where a gamma display's levels crowd: log-uniform 1e-10 .. 1e-2, and -0.0
+    dark = (10.0 ** rng.uniform(-10, -2, 5000)).astype(np.float32)
+    dark[:10] = -0.0
+    dark[10:12] = np.nan, 2.0                     # NaN and > 1 drive the top level, as the calibration
+    # a darkest-usable-level calibration (panel_calibration.monotone_branch): flat below level 7
+    r7 = np.linspace(0, 1, 256) ** 2.2
+    r7[:7] = r7[7]
     cals = [DriveCalibration.gamma(2.2, 8), DriveCalibration.gamma(2.4, 10, black_level=0.001),
-            DriveCalibration.linear(12), DriveCalibration(np.r_[np.zeros(100), np.linspace(0, 1, 156)], 8, "flat")]
+            DriveCalibration.linear(12), DriveCalibration(np.r_[np.zeros(100), np.linspace(0, 1, 156)], 8, "flat"),
+            DriveCalibration(r7, 8, "min level 7", min_level=7)]
     for cal in cals:
         # midpoints between response values, as float32 masks: exact ties and near-ties
         r = cal.response
         mids = (0.5 * (r[1:] + r[:-1])).astype(np.float32)
-        for x in (t, mids, np.nextafter(mids, 1), np.nextafter(mids, 0)):
+        for x in (t, dark, mids, np.nextafter(mids, 1), np.nextafter(mids, 0)):
             np.testing.assert_array_equal(drive_levels(cal, x), cal.drive_levels(x.astype(np.float64)),
                                           err_msg=cal.name)
 

@@ -256,6 +256,19 @@ def test_save_masks_rejects_bad_input(tmp_path, rng, small_display):
     assert os.listdir(tmp_path) == []
 
 
+@pytest.mark.parametrize("value, match", [
+    (np.nan, r"masks.front contains non-finite values"), (np.inf, r"masks.front contains non-finite values"),
+    (-np.inf, r"masks.front contains non-finite values"), (1.5, r"masks.front must lie in \[0, 1\], got \[0, 1.5\]"),
+    (-0.25, r"masks.front must lie in \[0, 1\], got \[-0.25, 1\]")])
+def test_masks_validation_names_the_layer_and_the_fault(rng, small_display, value, match):
+    m = _masks(rng, small_display)
+    front = m.front.copy()
+    front[0, 0, 0, :] = 0.0, 1.0, 0.5
+    front[-1, -1, -1, -1] = value                 # the last value: a check that stops early misses it
+    with pytest.raises(ValueError, match=match):
+        Masks(front=front, rear=m.rear, display=small_display, eyes=m.eyes)
+
+
 # --------------------------------------------------------------------------- atomic writes
 @pytest.mark.parametrize("kind", ["masks", "views"])
 def test_interrupted_write_keeps_old_file(tmp_path, rng, small_display, monkeypatch, kind):

@@ -89,6 +89,7 @@ def _grid_psnr(disp, grid, path) -> float:
 #: the relaxation measured best in docs/factorization.md) at fewer and at equal iterations; the AD
 #: methods at the budget of the same order.
 CONFIGS = (("exact k=5", "exact", 5, {}), ("exact k=3", "exact", 3, {}),
+           ("mm-jacobi ω=1.9 k=2", "mm-jacobi", 2, {"mm_relax": 1.9}),
            ("mm-jacobi ω=1.9 k=3", "mm-jacobi", 3, {"mm_relax": 1.9}),
            ("mm-jacobi ω=1.9 k=4", "mm-jacobi", 4, {"mm_relax": 1.9}),
            ("mm-jacobi ω=1.9 k=5", "mm-jacobi", 5, {"mm_relax": 1.9}),

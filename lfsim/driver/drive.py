@@ -151,44 +151,94 @@ def resolve_calibrations(masks: Masks | None, calibration=None, *, bit_depth: in
     return cals
 
 
-_LUT_BITS = 18
-_luts: dict[tuple, tuple] = {}
+#: Bins of the level table: a float32 transmittance t in [0, 1] falls in bin ``bits(t) >> _LUT_SHIFT``
+#: (its IEEE-754 bit pattern, monotone for t >= 0): 13 mantissa bits per octave, so a bin is
+#: 1.2e-4 of t wide at t = 1 and proportionally narrower towards 0, where a display's levels
+#: crowd (gamma 2.2, 8 bit: the first two levels are 5e-6 apart). 2^20 bins, 2 MB at 16 bit.
+_LUT_SHIFT = 10
+_ONE_BITS = 0x3F800000                                          # bit pattern of float32 1.0
+_luts: dict[tuple, np.ndarray] = {}
 
 
 def _lut(cal: DriveCalibration):
-    """Per calibration: the decision midpoints and a table over 2^18 + 1 bins of [0, 1] holding
-    the nearest level where no decision midpoint is in or next to the bin, ``-1`` elsewhere."""
-    key = (cal.bit_depth, cal.response.tobytes())
+    """Per calibration: a table over the bins of :data:`_LUT_SHIFT` holding, for every bin that
+    no decision midpoint of the response falls in or next to, its level; for a bin with one
+    midpoint, between levels k and k + 1, ``-(k + 2)`` (the value's own comparison decides, as
+    the calibration's); ``-1`` for a bin with several (the calibration decides)."""
+    key = (cal.bit_depth, cal.min_level, cal.response.tobytes())
     hit = _luts.get(key)
     if hit is not None:
         return hit
     r = cal.response
     mid = 0.5 * (r[1:] + r[:-1])                                 # level k+1 wins above mid[k]
-    N = 2 ** _LUT_BITS
-    edges = np.arange(N + 2, dtype=np.float64) / N               # bin i = [i/N, (i+1)/N); bin N holds t = 1
+    n = (_ONE_BITS >> _LUT_SHIFT) + 1                            # bins 0 .. bits(1.0) >> shift
+    starts = (np.arange(n + 1, dtype=np.int64) << _LUT_SHIFT).astype(np.uint32)
+    edges = starts.view(np.float32).astype(np.float64)           # bin i = [edges[i], edges[i + 1])
     # a bin is decided by the table only if no midpoint lies within 1e-12 of it (the
     # calibration's own tie test |r_lo - t| <= |r_hi - t| may round differently from t <= mid)
     lo = np.searchsorted(mid, edges[:-1] - 1e-12, side="left")   # midpoints below bin i (with margin)
     hi = np.searchsorted(mid, edges[1:] + 1e-12, side="left")    # midpoints below bin i's right edge + margin
-    lut = lo.astype(np.int32)
-    lut[hi != lo] = -1                                           # ambiguous: resolved by the calibration
+    lut = np.maximum(lo, cal.min_level).astype(np.int32)         # no level below the darkest usable one
+    lut[hi == lo + 1] = -(lo[hi == lo + 1] + 2)                  # one midpoint: levels lo or lo + 1
+    lut[hi > lo + 1] = -1                                        # several: resolved by the calibration
     lut = lut.astype(np.int16 if cal.bit_depth <= 14 else np.int32)
     if len(_luts) > 16:
         _luts.clear()
-    _luts[key] = (mid, lut)
-    return mid, lut
+    _luts[key] = lut
+    return lut
+
+
+#: Masks of at least this many values are converted by a Dr.Jit kernel on the CPU (LLVM, all
+#: cores, one compiled kernel for every size), smaller ones by numpy (no JIT for a test pattern).
+JIT_MIN_SIZE = 1 << 16
+_device_luts: dict[int, tuple] = {}
+
+
+def _table_index_np(t: np.ndarray) -> np.ndarray:
+    """Bin of every value of ``t`` (float32, in [0, 1] or NaN) in the table of :func:`_lut`."""
+    idx = (t.view(np.int32) & 0x7FFFFFFF) >> _LUT_SHIFT         # sign bit cleared: -0.0 → bin 0
+    return np.minimum(idx, (_ONE_BITS >> _LUT_SHIFT), out=idx)    # NaN: the top bin, as the calibration does
+
+
+def _levels_jit(cal: DriveCalibration, lut: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Levels of ``t`` (int32, shape of ``t``; ``-1`` where the calibration must decide) in one
+    Dr.Jit LLVM kernel: the clip, the bin of the bit pattern, the table gather and, in a bin
+    with one midpoint between levels k and k + 1, the calibration's own float64 comparison
+    ``|r_k − t| <= |r_k+1 − t|`` fused; NaN goes to the top bin."""
+    from ..backends import jit_backend
+    dr, m = jit_backend("llvm")
+    hit = _device_luts.get(id(lut))
+    if hit is None or hit[0] is not lut:
+        if len(_device_luts) > 16:
+            _device_luts.clear()
+        hit = _device_luts[id(lut)] = (lut, m.Int32(lut.astype(np.int32)), m.Float64(cal.response))
+    _, table, r = hit
+    x = m.Float(np.ascontiguousarray(t, dtype=np.float32).reshape(-1))
+    x = dr.select(dr.isnan(x), 1.0, dr.clip(x, 0.0, 1.0))
+    idx = (dr.reinterpret_array(m.UInt32, x) & 0x7FFFFFFF) >> _LUT_SHIFT
+    lv = dr.gather(m.Int32, table, dr.minimum(idx, _ONE_BITS >> _LUT_SHIFT))
+    one = lv <= -2
+    k = m.UInt32(dr.select(one, -(lv + 2), 0))
+    x64 = m.Float64(x)
+    lower = dr.abs(dr.gather(m.Float64, r, k, one) - x64) <= dr.abs(dr.gather(m.Float64, r, k + 1, one) - x64)
+    pick = dr.maximum(m.Int32(dr.select(lower, k, k + 1)), cal.min_level)
+    return dr.select(one, pick, lv).numpy().reshape(np.shape(t))
 
 
 def drive_levels(cal: DriveCalibration, transmittance) -> np.ndarray:
     """Nearest drive levels, exactly as :meth:`DriveCalibration.drive_levels` (ties to the lower
-    level), via a table over 2^18 bins of [0, 1]; values in the few bins that contain a
-    decision midpoint are passed to the calibration itself. Several times faster on large masks."""
-    mid, lut = _lut(cal)
-    t = np.clip(np.asarray(transmittance, dtype=np.float32), 0.0, 1.0)
-    idx = (t * np.float32(2 ** _LUT_BITS)).astype(np.int32)        # t ≤ 1 → idx ≤ 2^18 (exact: power of 2)
-    lvl = lut[idx]
-    amb = lvl < 0
-    if amb.any():
+    level, nothing below ``min_level``), via a table over the float32 bit patterns of [0, 1]
+    (:data:`_LUT_SHIFT`); values in the few bins that contain a decision midpoint are passed to
+    the calibration itself. Arrays of :data:`JIT_MIN_SIZE` values or more are looked up by a
+    Dr.Jit kernel (:func:`_levels_jit`, ~10× numpy's gather on 2 cores at 480×270, T = 4)."""
+    lut = _lut(cal)
+    t = np.asarray(transmittance, dtype=np.float32)
+    if t.size >= JIT_MIN_SIZE:
+        lvl = _levels_jit(cal, lut, t)
+    else:
+        lvl = lut[_table_index_np(np.clip(t, 0.0, 1.0))]
+    if lvl.size and lvl.min() < 0:
+        amb = lvl < 0
         lvl[amb] = cal.drive_levels(t[amb])
     return lvl.astype(cal.dtype)
 
@@ -225,8 +275,8 @@ def drive_set(masks: Masks, calibration=None, *, bit_depth: int | None = None, s
             raise ValueError(f"{source or 'masks'}: masks are {what} but the output panels are "
                              f"{panel_size[0]}x{panel_size[1]}; factorize for this panel (or a crop of it) first")
         offset = d.window_offset
-    return DriveSet(drive_levels(cf, masks.front), drive_levels(cr, masks.rear), bits, offset=offset,
-                    source=source or f"masks ({masks.method})", meta=info)
+    front, rear = drive_levels(cf, masks.front), drive_levels(cr, masks.rear)
+    return DriveSet(front, rear, bits, offset=offset, source=source or f"masks ({masks.method})", meta=info)
 
 
 def drive_to_masks(front_levels, rear_levels, like: Masks, calibration=None) -> Masks:

@@ -243,8 +243,8 @@ class LiveLoop:
         Returns
         -------
         dict
-            ``view_counts`` (list of N), ``seconds`` (per N, wall time of targets + solve) and
-            ``total_s``.
+            ``view_counts`` (list of N), ``seconds`` (per N, wall time of targets + solve;
+            ``"convert"``: one drive conversion, which compiles its kernel) and ``total_s``.
         """
         from ..geometry import DEFAULT_IPD_M, DEFAULT_VIEW_DISTANCE_M, free_cone_width
         from ..tracking.cone import ConeSpec
@@ -285,7 +285,12 @@ class LiveLoop:
                                 **warm, **self.fk)
                 n = int(pts.shape[0])
                 seconds[n] = seconds.get(n, 0.0) + time.perf_counter() - t
-        self.warmed = {"view_counts": list(seconds), "seconds": seconds, "total_s": time.perf_counter() - t_all}
+        # the drive conversion's kernel (lfsim.driver.drive.drive_levels), compiled once for every size
+        t = time.perf_counter()
+        self.player.convert(res.masks, source="warm-up")
+        seconds["convert"] = time.perf_counter() - t
+        self.warmed = {"view_counts": [n for n in seconds if n != "convert"], "seconds": seconds,
+                       "total_s": time.perf_counter() - t_all}
         return self.warmed
 
     def _warm_start(self, masks):

@@ -289,6 +289,12 @@ def _target_issues(views, beta, mask, *, rank: int, source: str = "target views"
     mask = np.asarray(mask, dtype=bool)
     if not mask.any():
         return msgs
+    if gain is None and np.ndim(beta) == 0:
+        # the common case (scalar β, no gain) in one masked max per view, no copies: nothing to
+        # report unless the brightest constrained value is black or β times it clips
+        peak = max(float(np.max(views[i], where=mask[i][..., None], initial=0.0)) for i in range(views.shape[0]))
+        if peak >= BLACK_LEVEL and float(beta) * peak <= 1.0:
+            return msgs
     # one view at a time: temporaries of one view, not of the whole (N, H, W, 3) stack
     beta_b = np.broadcast_to(np.asarray(beta, dtype=np.float64), mask.shape)
     gain_b = None if gain is None else np.broadcast_to(np.asarray(gain, dtype=np.float64), views.shape)
