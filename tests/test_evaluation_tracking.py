@@ -126,13 +126,7 @@ def test_unknown_method_is_an_error():
 
 
 # ----------------------------------------------------------------------------- warm starts
-@pytest.mark.parametrize("method", [
-    "exact", "paper-shader", "mm-jacobi", "apg-ad",
-    pytest.param("adam-ad", marks=pytest.mark.xfail(strict=True, reason=(
-        "issue 12: Adam's moments restart at every call, so its first step moves every texel by about "
-        "adam_lr (0.1) whatever the gradient: one warm iteration from converged masks raises the energy "
-        "~200× (45.6 → 22 dB on this problem)"))),
-])
+@pytest.mark.parametrize("method", ["exact", "paper-shader", "mm-jacobi", "apg-ad", "adam-ad"])
 def test_warm_start_continues_from_the_masks(method):
     """A warm start carries the masks: from converged masks one more iteration keeps the energy
     near where it was (within 10 %), far below one iteration from the random init."""

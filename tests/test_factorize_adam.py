@@ -320,3 +320,156 @@ def test_apg_restart_drops_momentum(tiny):
     core.E_last = 0.0                                              # any energy is an increase
     core.step()
     assert core.theta == 1.0 and core.restarts == 1
+
+
+# --------------------------------------------------------------------------- issue 12: safeguards
+def _random_case(display, seed):
+    """The 64x48 random case of test_energy_falls_and_stays_finite / test_apg_energy_non_increasing."""
+    rng = np.random.default_rng(seed)
+    H, W = display.shape
+    eyes = lfsim.eyes_from_head([rng.uniform(-0.05, 0.05), rng.uniform(-0.03, 0.03), rng.uniform(0.6, 0.9)])
+    views = rng.uniform(0.0, 1.0, (2, H, W, 3)).astype(np.float32)
+    return prepare(views, eyes, display, rank=3, beta=0.3, iterations=50, seed=seed)
+
+
+# energies at iterations 0, 1, 2, 5, 10, 20, 50 of seed 0, recorded with the code before the
+# backtracking safeguards (commit 3ee4edd). Run-to-run the AD scatter-adds (no fixed order) move
+# these by up to 3e-7 relative (measured over repeated runs), hence rel = 1e-5.
+_RECORDED = {
+    "apg-ad": [285.76143578765914, 54.25392767044923, 31.936412643888616, 14.153581220999058,
+               6.844748579793034, 3.0212854127954802, 1.1147419716181495],
+    "adam-ad": [285.76143578765914, 110.26411518795885, 66.005984806985, 42.27747931216072,
+                18.358704538825805, 8.016022276856688, 2.7496627667237385],
+}
+
+
+@pytest.mark.parametrize("method", ["apg-ad", "adam-ad"])
+def test_random_start_without_backtracks_is_unchanged(small_display, method):
+    """From a random start no momentum-free / fresh-moment step raises the energy, so no
+    backtrack happens and the iterates are those of the code before the safeguard."""
+    from lfsim.factorization.adam import APGCore, _solve
+    prob = _random_case(small_display, 0)
+    core = (APGCore if method == "apg-ad" else AdamCore)(prob)
+    res = _solve(core, prob, method, None)
+    E = [res.initial_energy] + [h["energy"] for h in res.history]
+    assert core.backtracks == 0
+    assert [E[i] for i in (0, 1, 2, 5, 10, 20, 50)] == pytest.approx(_RECORDED[method], rel=1e-5)
+
+
+@pytest.fixture
+def planes96():
+    display = lfsim.Display.prototype().crop(96, 54)
+    eyes = lfsim.eyes_from_head([0.0, 0.0, 0.75])
+    return display, eyes, planes_views(eyes, display, seed=0)
+
+
+@pytest.mark.parametrize("start", [0.0, 1e-6])
+def test_apg_zero_start_never_rises(planes96, start, monkeypatch):
+    """All-zero / 1e-6 start (lifted to FLOOR): the majoriser D ∝ (other layer)² ≈ 1e-8 makes the
+    first τ = ½ step overshoot (E₁ = 183·E₀ without backtracking, recorded above the fix); with
+    the backtracking every energy is at most the initial one and the last is < 1e-3 of it."""
+    import lfsim.factorization.adam as adam
+    display, eyes, views = planes96
+    z = np.full((4,) + display.shape + (3,), start, np.float32)
+    prob = prepare(views, eyes, display, rank=4, beta=0.125, iterations=30, init=(z, z))
+    core = adam.APGCore(prob)
+    res = adam._solve(core, prob, "apg-ad", None)
+    E = np.array([res.initial_energy] + [h["energy"] for h in res.history])
+    assert np.all(np.isfinite(E))
+    assert E.max() <= E[0] and E[-1] < 1e-3 * E[0]
+    assert 1 <= core.backtracks <= adam.APG_MAX_BACKTRACKS          # measured: 10
+    assert res.history[-1]["psnr_db"] > 40.0
+    monkeypatch.setattr(adam, "APG_MAX_BACKTRACKS", 0)               # the unguarded first step
+    core = adam.APGCore(prob)
+    res = adam._solve(core, prob, "apg-ad", None)
+    assert core.backtracks == 0 and res.history[0]["energy"] > 100 * res.initial_energy
+
+
+def test_apg_first_step_backtrack_halves_tau(tiny):
+    """A backtracked momentum-free step equals the numpy step with τ = APG_STEP / 2ⁿ (n the count)."""
+    from lfsim.factorization.adam import APG_STEP, APGCore
+    display, eyes = tiny
+    views, beta, gain, F, G = _case(display, eyes, 2, 7)
+    F, G = np.full_like(F, 1e-6), np.full_like(G, 1e-6)
+    prob = prepare(views, eyes, display, rank=2, beta=beta, iterations=1, ray_gain=gain, init=(F, G))
+    core = APGCore(prob)
+    from lfsim.factorization.adam import _solve
+    res = _solve(core, prob, "apg-ad", None)
+    n = core.backtracks
+    assert n >= 1 and res.history[0]["energy"] <= res.initial_energy
+    op = ReferenceOperator(eyes, display, prob.mask)
+    F1, G1, energies = _numpy_apg(op, F, G, views, beta, gain, 1, APG_STEP / 2 ** n)
+    np.testing.assert_allclose(res.masks.front, F1, atol=1e-4)
+    np.testing.assert_allclose(res.masks.rear, G1, atol=1e-4)
+    assert energies[1] <= energies[0]
+    _, _, e_prev = _numpy_apg(op, F, G, views, beta, gain, 1, APG_STEP / 2 ** (n - 1))
+    assert e_prev[1] > e_prev[0]                                   # one halving fewer: a rise
+
+
+def test_adam_warm_start_from_converged_masks_holds(planes96):
+    """Stateless warm start (init = converged masks, fresh moments): the first step backtracks
+    η until it does not raise the energy, so one warm iteration stays at the converged energy
+    (it was 162x higher with the plain η·sign(g) first step) and 10 keep improving it."""
+    from lfsim.factorization.adam import _solve
+    display, eyes, views = planes96
+    kw = dict(rank=4, beta=0.125, method="adam-ad")
+    conv = factorize(views, eyes, display, iterations=100, **kw)
+    Ec = conv.history[-1]["energy"]
+    prob = prepare(views, eyes, display, rank=4, beta=0.125, iterations=1, init=conv.masks)
+    core = AdamCore(prob)
+    warm = _solve(core, prob, "adam-ad", None)
+    assert warm.initial_energy == pytest.approx(Ec, rel=1e-5)
+    assert warm.history[0]["energy"] <= warm.initial_energy
+    assert core.backtracks >= 1 and core.lr_scale == 0.5 ** core.backtracks
+    warm10 = factorize(views, eyes, display, iterations=10, init=conv.masks, **kw)
+    assert warm10.history[-1]["energy"] < Ec
+
+
+def _numpy_adam_from(op, x, m, v, k0, views, beta, gain, steps, lr, b1, b2, eps):
+    """Continue the float64 projected Adam of _numpy_adam from state (x, m, v) after k0 steps."""
+    x, m, v = [a.copy() for a in x], [a.copy() for a in m], [a.copy() for a in v]
+    energies = []
+    for k in range(k0 + 1, k0 + steps + 1):
+        E, gF, gG = _scipy_energy_grad(op, x[0], x[1], views, beta, gain)
+        energies.append(E)
+        for j, gr in enumerate((gF, gG)):
+            m[j] = b1 * m[j] + (1 - b1) * gr
+            v[j] = b2 * v[j] + (1 - b2) * gr * gr
+            x[j] = np.clip(x[j] - lr * (m[j] / (1 - b1 ** k)) / (np.sqrt(v[j] / (1 - b2 ** k)) + eps), FLOOR, 1.0)
+    energies.append(_scipy_energy_grad(op, x[0], x[1], views, beta, gain)[0])
+    return x, m, v, energies
+
+
+def test_factorizer_previous_continues_adam_state(tiny):
+    """Factorizer, adam-ad: 2 iterations, then init="previous" 2 more = 4 uninterrupted numpy Adam
+    steps (moments and step count carried); an adopting Factorizer continues the same way; a
+    cold call (explicit init) restarts the moments (= 2 fresh numpy steps)."""
+    from lfsim.factorization import Factorizer
+    display, eyes = tiny
+    views, beta, gain, F, G = _case(display, eyes, 2, 2)
+    prob = prepare(views, eyes, display, rank=2, beta=beta, iterations=0, ray_gain=gain)
+    op = ReferenceOperator(eyes, display, prob.mask)
+    _, gF, _ = _scipy_energy_grad(op, F, G, views, beta, gain)
+    opts = CoreOptions(adam_lr=0.05, adam_beta1=0.6, adam_beta2=0.95, adam_eps=float(np.abs(gF).mean()))
+    hyper = (opts.adam_lr, opts.adam_beta1, opts.adam_beta2, opts.adam_eps)
+    x0 = [np.maximum(F.astype(np.float64), FLOOR), np.maximum(G.astype(np.float64), FLOOR)]
+    zeros = [np.zeros_like(x0[0]), np.zeros_like(x0[1])]
+    x2, m2, v2, e2 = _numpy_adam_from(op, x0, zeros, zeros, 0, views, beta, gain, 2, *hyper)
+    x4, _, _, e4 = _numpy_adam_from(op, x2, m2, v2, 2, views, beta, gain, 2, *hyper)
+    assert e2[1] <= e2[0]                                  # no backtrack in the first step
+    kw = dict(beta=beta, ray_gain=gain)
+    fz = Factorizer(display, rank=2, n_views=3, method="adam-ad", options=opts)
+    first = fz(views, eyes, iterations=2, init=(F, G), **kw)
+    np.testing.assert_allclose(first.masks.front, x2[0], atol=2e-5)
+    other = Factorizer(display, rank=2, n_views=3, method="adam-ad", options=opts)
+    other(views, eyes, iterations=1, init=(G, F), **kw)    # a core with its own (different) state
+    other.adopt_layers(fz)
+    for f in (fz, other):
+        res = f(views, eyes, iterations=2, init="previous", **kw)
+        np.testing.assert_allclose(res.masks.front, x4[0], atol=2e-5)
+        np.testing.assert_allclose(res.masks.rear, x4[1], atol=2e-5)
+        assert res.initial_energy == pytest.approx(e4[0], rel=1e-5)
+        assert [h["energy"] for h in res.history] == pytest.approx(e4[1:], rel=1e-4)
+    cold = fz(views, eyes, iterations=2, init=(F, G), **kw)
+    np.testing.assert_allclose(cold.masks.front, x2[0], atol=2e-5)
+    np.testing.assert_allclose(cold.masks.rear, x2[1], atol=2e-5)

@@ -242,8 +242,9 @@ def test_warmed_session_compiles_nothing_after_start_up_for_every_method(disp, m
 AD_TOL, AD_FRACTION = 1e-5, 1e-3
 
 
-@pytest.mark.parametrize("method, atol", [("exact", 0.0), ("mm-jacobi", 0.0),
-                                          ("adam-ad", AD_TOL), ("apg-ad", AD_TOL)])
+# ("adam-ad" is not here: its device warm start continues Adam's moments, which one-shot factorize
+# cannot carry; tests/test_factorize_adam.py checks it against one uninterrupted numpy Adam run)
+@pytest.mark.parametrize("method, atol", [("exact", 0.0), ("mm-jacobi", 0.0), ("apg-ad", AD_TOL)])
 @pytest.mark.filterwarnings("ignore::lfsim.tracking.TrackerWarning")
 def test_device_warm_start_gives_the_masks_of_one_shot_factorize(disp, method, atol):
     # every update of the warmed persistent solver (device layers, floored there, cores of other
@@ -327,3 +328,20 @@ def test_factorizer_equals_factorize_for_new_targets_each_call(disp, rank, metho
         ref = factorize(views, eyes, disp, rank=rank, beta=0.137, iterations=3, seed=i, method=method)
         assert np.array_equal(got.masks.front, ref.masks.front) and np.array_equal(got.masks.rear, ref.masks.rear)
         assert got.history[-1]["psnr_db"] == ref.history[-1]["psnr_db"]
+
+
+def test_factorizer_adam_warm_iteration_holds_the_converged_energy(disp):
+    # issue 12: init="previous" continues Adam's moments and step count, so one more iteration
+    # from a converged solve keeps the energy within 10 % (with moments restarted at 0 the first
+    # step is ≈ adam_lr·sign(g) on every texel: ~200x the energy, docs/factorization.md)
+    from lfsim.factorization import Factorizer
+    eyes = np.array([[-0.0325, 0.0, 0.75], [0.0325, 0.0, 0.75]])
+    views = PlanesSource(disp).targets(eyes)
+    fz = Factorizer(disp, rank=2, n_views=2, method="adam-ad", history_psnr=False)
+    conv = fz(views, eyes, beta=0.15, iterations=60)
+    warm = fz(views, eyes, beta=0.15, iterations=1, init="previous")
+    assert warm.initial_energy == pytest.approx(conv.history[-1]["energy"], rel=1e-5)
+    assert warm.history[-1]["energy"] <= 1.1 * warm.initial_energy
+    assert fz.core.k == 61 and fz.core.lr_scale == 1.0           # continued: step 61, no backtrack
+    cold = fz(views, eyes, beta=0.15, iterations=1)                # a cold call restarts the moments
+    assert fz.core.k == 1 and cold.history[-1]["energy"] > 10 * conv.history[-1]["energy"]

@@ -60,6 +60,12 @@ __all__ = ["AdamCore", "APGCore", "run", "run_apg", "ADAM_OPTIONS", "FLOOR", "AP
 #: show less anyway. The initial layers are lifted to it too.
 FLOOR = 1e-4
 
+#: Most halvings of η in the first ``"adam-ad"`` step from fresh moments (``η ≥ adam_lr · 2⁻³⁰``);
+#: past it the last (smallest) step is taken. The rate found is kept for the rest of the call
+#: (``AdamCore.lr_scale``), so a warm start from converged layers is not thrown away by the
+#: ≈ η·sign(g) first step of fresh moments (``docs/factorization.md``, *adam-ad*, warm starts).
+ADAM_MAX_BACKTRACKS = 30
+
 #: The :class:`CoreOptions` fields this method reads; ``reconstruct_rays`` is read by
 #: :func:`lfsim.reconstruct` whatever the method. Any other field set away from its default is
 #: a ValueError (it tunes the exact core's kernels, which this method does not run).
@@ -215,15 +221,37 @@ class AdamCore(RayOperator):
         self.mF, self.vF = dr.zeros(m.Float, dr.width(self.Fb)), dr.zeros(m.Float, dr.width(self.Fb))
         self.mG, self.vG = dr.zeros(m.Float, dr.width(self.Gb)), dr.zeros(m.Float, dr.width(self.Gb))
         self.k = 0
+        self.lr_scale = 1.0
+        self.backtracks = 0
         dr.eval(self.mF, self.vF, self.mG, self.vG)
 
+    def drop_state(self) -> None:
+        """Forget the moments: the next :meth:`iterate` starts from zero whatever ``keep_state``."""
+        self.mF = self.vF = self.mG = self.vG = None
+
+    def adam_state(self):
+        """``(mF, vF, mG, vG, k, lr_scale)``: the state :meth:`iterate` continues with ``keep_state``."""
+        return (self.mF, self.vF, self.mG, self.vG, self.k, self.lr_scale)
+
+    def set_adam_state(self, state) -> None:
+        """Take a state from :meth:`adam_state` (of a core with layers of the same shape)."""
+        self.mF, self.vF, self.mG, self.vG, self.k, self.lr_scale = state
+
     def step(self):
-        """One projected Adam step on both layers; returns the lazy (E, sq) of the state before it."""
+        """One projected Adam step on both layers; returns the lazy (E, sq) of the state before it.
+
+        The first step from fresh moments (``k = 1``) is safeguarded: if it raises the energy,
+        η is halved and the step recomputed from the same layers and moments (one more forward
+        pass per try) until it does not, at most :data:`ADAM_MAX_BACKTRACKS` times, and the
+        rate found (``η·2⁻ⁿ`` after ``n`` halvings, :attr:`lr_scale` ``= 2⁻ⁿ``) is kept for the
+        following steps. Without a halving every step is the plain Adam step.
+        """
         dr, m, o = self.dr, self.m, self.options
         self.k += 1
         b1, b2 = o.adam_beta1, o.adam_beta2
         # opaque scalars: the same kernels every iteration (literals would recompile)
-        lr = dr.opaque(m.Float, o.adam_lr)
+        scale = self.lr_scale
+        lr = dr.opaque(m.Float, o.adam_lr * scale)
         c1 = dr.opaque(m.Float, 1.0 / (1.0 - b1 ** self.k))
         c2 = dr.opaque(m.Float, 1.0 / (1.0 - b2 ** self.k))
         eps = dr.opaque(m.Float, o.adam_eps)
@@ -234,17 +262,36 @@ class AdamCore(RayOperator):
         E, sq = self._reduce(e)
         hi = 1.0 if self.clamp else None
         lo = FLOOR
-        out = []
+        moments, out = [], []
         for X, mX, vX in ((Fb, self.mF, self.vF), (Gb, self.mG, self.vG)):
             gX = dr.grad(X)
             X = dr.detach(X)
             mX = dr.fma(mX, b1, gX * (1.0 - b1))
             vX = dr.fma(vX, b2, (gX * gX) * (1.0 - b2))
-            X = X - lr * (mX * c1) / (dr.sqrt(vX * c2) + eps)
-            X = dr.maximum(X, lo) if hi is None else dr.clip(X, lo, hi)
-            out += [X, mX, vX]
+            moments.append((X, mX, vX))
+        def update(lr):
+            out = []
+            for X, mX, vX in moments:
+                X = X - lr * (mX * c1) / (dr.sqrt(vX * c2) + eps)
+                X = dr.maximum(X, lo) if hi is None else dr.clip(X, lo, hi)
+                out += [X, mX, vX]
+            return out
+        out = update(lr)
+        dr.eval(out, E, sq)
+        if self.k == 1:
+            # the step from fresh moments: ≈ η·sign(g) on every texel whatever the gradient
+            E0, n = float(E[0]), 0
+            while n < ADAM_MAX_BACKTRACKS:
+                E1, _ = self._reduce(self.ray_terms(out[0], out[3]))
+                dr.eval(E1)
+                if not float(E1[0]) > E0:
+                    break
+                n += 1
+                scale = self.lr_scale = 0.5 * scale
+                out = update(dr.opaque(m.Float, o.adam_lr * scale))
+                dr.eval(out)
+            self.backtracks += n
         self.Fb, self.mF, self.vF, self.Gb, self.mG, self.vG = out
-        dr.eval(self.Fb, self.mF, self.vF, self.Gb, self.mG, self.vG, E, sq)
         return E, sq
 
     def final_energy(self):
@@ -252,15 +299,21 @@ class AdamCore(RayOperator):
         self.dr.eval(E, sq)
         return E, sq
 
-    def iterate(self, iterations: int, callback=None):
+    def iterate(self, iterations: int, callback=None, *, keep_state: bool = False):
         """Run ``iterations`` Adam steps from the uploaded layers; returns ``(e0, history)``.
 
         History entries as for the exact method: ``energy`` after iteration k (known one step
         later; the last from an extra forward pass), ``psnr_db``, ``seconds`` (wall time of the
         step computing iteration k; the entries sum to the wall time of the loop).
+
+        ``keep_state=True`` continues Adam's moments ``m``, ``v`` (``H·W·P`` Floats per layer),
+        step count ``k`` and rate :attr:`lr_scale` from the previous call on this core (the
+        persistent :class:`~lfsim.factorization.exact.Factorizer`'s ``init="previous"``) instead
+        of zeroing them; with no state yet (or after :meth:`drop_state`) they start from zero.
         """
         dr = self.dr
-        self.init_state()
+        if not (keep_state and getattr(self, "mF", None) is not None):
+            self.init_state()
         hist, e0, step_seconds = [], None, 0.0
         t0 = time.perf_counter()
         for it in range(iterations + 1):
@@ -306,6 +359,10 @@ def _solve(core, prob: Problem, method: str, callback) -> FactorizeResult:
 #: two-block PSD quadratic satisfies H ≼ 2·blockdiag(H_FF, H_GG), hence ½ (measured: τ = 1
 #: diverges on the 64x48 case, ``docs/factorization.md``).
 APG_STEP = 0.5
+
+#: Most halvings of τ in one momentum-free ``"apg-ad"`` step (``τ ≥ APG_STEP · 2⁻³⁰``); past it
+#: the last (smallest) step is taken. See :class:`APGCore`.
+APG_MAX_BACKTRACKS = 30
 
 
 class APGCore(AdamCore):
@@ -356,6 +413,7 @@ class APGCore(AdamCore):
         self.E_last = None
         self.k = 0
         self.restarts = 0
+        self.backtracks = 0
 
     def step(self):
         """One iteration; returns the (evaluated) ``(E, sq)`` of the new state."""
@@ -373,11 +431,26 @@ class APGCore(AdamCore):
         dr.enable_grad(yF, yG, dF_, dG_)
         dr.backward(dr.sum(self.ray_terms(yF, yG)) * 0.5 + self._diag_functional(dF_, dG_))
         dF, dG = dr.grad(dF_), dr.grad(dG_)
-        new = [proj(dr.detach(Y) - tau * dr.grad(Y) / (D + 1e-20)) for Y, D in ((yF, dF), (yG, dG))]
+        pairs = ((dr.detach(yF), dr.grad(yF), dF), (dr.detach(yG), dr.grad(yG), dG))
+        new = [proj(Y - tau * gY / (D + 1e-20)) for Y, gY, D in pairs]
         dr.eval(new)
         E, sq = self._reduce(self.ray_terms(new[0], new[1]))
         dr.eval(E, sq)
         Ev = float(E[0])
+        if self.theta == 1.0 and self.E_last is not None:
+            # a momentum-free step (the first, or the one after a restart: y = x_k) that raised
+            # the energy: halve τ and step again from the same y, ∇E(y) and D(y) (backtracking,
+            # Beck & Teboulle 2009), at most APG_MAX_BACKTRACKS times
+            step, n = APG_STEP, 0
+            while Ev > self.E_last and n < APG_MAX_BACKTRACKS:
+                step, n = 0.5 * step, n + 1
+                tau = dr.opaque(m.Float, step)
+                new = [proj(Y - tau * gY / (D + 1e-20)) for Y, gY, D in pairs]
+                dr.eval(new)
+                E, sq = self._reduce(self.ray_terms(new[0], new[1]))
+                dr.eval(E, sq)
+                Ev = float(E[0])
+            self.backtracks += n
         if self.E_last is not None and Ev > self.E_last:
             th_next = 1.0                          # adaptive restart (O'Donoghue & Candès 2015)
             self.restarts += 1

@@ -842,7 +842,9 @@ class Factorizer:
     continues from the layers the last call left on the device (no upload, no random draw),
     optionally floored there (``floor=``). Results equal those of :func:`lfsim.factorize` with
     the same arguments (``tests/test_live_warmup.py``: bit-identical masks for the frozen
-    methods, to float32 rounding for the AD ones).
+    methods, to float32 rounding for ``"apg-ad"``), except that ``"adam-ad"`` with
+    ``init="previous"`` also continues Adam's moments, which :func:`lfsim.factorize` cannot
+    carry (``tests/test_factorize_adam.py``: equal to one uninterrupted Adam run instead).
 
     Parameters
     ----------
@@ -900,13 +902,21 @@ class Factorizer:
 
     def adopt_layers(self, other: "Factorizer") -> None:
         """Continue from the device layers of ``other`` (same display, rank, backend and array
-        kind; any view count): the next ``init="previous"`` starts from them, no host copy."""
+        kind; any view count): the next ``init="previous"`` starts from them, no host copy.
+        For ``"adam-ad"`` the other's Adam state (moments, step count, rate) comes with them
+        when the other is an ``"adam-ad"`` Factorizer too; otherwise the moments restart at 0."""
         if not (other._has_layers and other.display is self.display and other.rank == self.rank
                 and other.backend == self.backend and other.ad == self.ad):
             raise ValueError("adopt_layers: the other Factorizer has no layers of this display, rank and backend")
         if self.core is None:
             raise ValueError("adopt_layers: this Factorizer has no core yet (call it once first)")
         self.core.Fb, self.core.Gb = other.core.Fb, other.core.Gb
+        if self.method == "adam-ad":
+            # Adam's moments belong to the layers: take the other's (same layer shape), or none
+            if other.method == "adam-ad" and getattr(other.core, "mF", None) is not None:
+                self.core.set_adam_state(other.core.adam_state())
+            else:
+                self.core.drop_state()
         self._has_layers = True
 
     def __call__(self, views, eyes, *, beta, iterations: int, init=None, seed: int = 0, weights=None,
@@ -915,7 +925,10 @@ class Factorizer:
 
         ``init="previous"`` starts from the layers of the last call (ValueError before one),
         raised on the device to ``floor`` (transmittance in [0, 1); a live loop's warm floor,
-        the same values as ``init=np.maximum(previous masks, floor)`` would upload).
+        the same values as ``init=np.maximum(previous masks, floor)`` would upload). For
+        ``"adam-ad"`` it also continues Adam's first and second moments, step count and rate
+        (:meth:`~lfsim.factorization.adam.AdamCore.iterate`, ``keep_state``), so the warm
+        iterations go on where the last call stopped; any other ``init`` zeroes them.
         """
         previous = isinstance(init, str) and init == "previous"
         if isinstance(init, str) and not previous:
@@ -959,7 +972,11 @@ class Factorizer:
         else:
             core.upload_layers(prob.front0, prob.rear0)
         self._has_layers = False                       # until this call's layers are complete
-        e0, hist = core.iterate(prob.iterations, callback)
+        if self.method == "adam-ad":
+            # init="previous" continues Adam's moments, step count and rate; any other start zeroes them
+            e0, hist = core.iterate(prob.iterations, callback, keep_state=previous)
+        else:
+            e0, hist = core.iterate(prob.iterations, callback)
         self._has_layers = True
         front, rear = core.download_layers()
         return FactorizeResult(masks=_masks(prob, front, rear, self.method), history=hist, initial_energy=e0,
