@@ -334,7 +334,7 @@ def _random_case(display, seed):
 
 # energies at iterations 0, 1, 2, 5, 10, 20, 50 of seed 0, recorded with the code before the
 # backtracking safeguards (commit 3ee4edd). Run-to-run the AD scatter-adds (no fixed order) move
-# these by up to 3e-7 relative (measured over repeated runs), hence rel = 1e-5.
+# these by up to 3.2e-7 relative (measured over repeated runs), hence rel = 1e-5.
 _RECORDED = {
     "apg-ad": [285.76143578765914, 54.25392767044923, 31.936412643888616, 14.153581220999058,
                6.844748579793034, 3.0212854127954802, 1.1147419716181495],
@@ -387,13 +387,12 @@ def test_apg_zero_start_never_rises(planes96, start, monkeypatch):
 
 def test_apg_first_step_backtrack_halves_tau(tiny):
     """A backtracked momentum-free step equals the numpy step with τ = APG_STEP / 2ⁿ (n the count)."""
-    from lfsim.factorization.adam import APG_STEP, APGCore
+    from lfsim.factorization.adam import APG_STEP, APGCore, _solve
     display, eyes = tiny
     views, beta, gain, F, G = _case(display, eyes, 2, 7)
     F, G = np.full_like(F, 1e-6), np.full_like(G, 1e-6)
     prob = prepare(views, eyes, display, rank=2, beta=beta, iterations=1, ray_gain=gain, init=(F, G))
     core = APGCore(prob)
-    from lfsim.factorization.adam import _solve
     res = _solve(core, prob, "apg-ad", None)
     n = core.backtracks
     assert n >= 1 and res.history[0]["energy"] <= res.initial_energy

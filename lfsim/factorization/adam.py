@@ -27,13 +27,20 @@ i.e. about 2–3 operator passes (the exact method's iteration is 4 kernels: 2 r
 
 Convergence: none beyond heuristics. E is a non-convex (bilinear) function of (F, G) and Adam
 is not a descent method, so the energy need not decrease monotonically (tests check that it
-falls far below the initial energy and that the last energy is close to the lowest seen). Zero
+falls far below the initial energy and that the last energy is close to the lowest seen). The
+one guarantee: the first step from fresh moments (``k = 1``, ≈ ``η·sign(g)`` per texel) does
+not raise the energy — η is halved until it does not (:data:`ADAM_MAX_BACKTRACKS`) and the
+rate found is kept for the call, so a warm start from converged layers holds. Zero
 is not absorbing (the step does not scale with the current value, unlike the multiplicative
 update), so an all-zero start moves.
 
 References
 ----------
 Kingma & Ba, "Adam: A method for stochastic optimization", ICLR 2015, Algorithm 1.
+Beck & Teboulle, "A fast iterative shrinkage-thresholding algorithm for linear inverse
+problems", SIAM J. Imaging Sci. 2(1) (2009) 183–202 (backtracking); "Fast gradient-based
+algorithms for constrained total variation image denoising and deblurring problems", IEEE Trans.
+Image Process. 18(11) (2009) 2419–2434 (MFISTA).
 Chen et al., J. SID 22 (2014), §3.1 (the objective).
 """
 
@@ -50,7 +57,8 @@ from ._common import FactorizeResult, Problem
 from .exact import RayOperator, _masks
 from .options import DEFAULT_OPTIONS, CoreOptions, resolve_options
 
-__all__ = ["AdamCore", "APGCore", "run", "run_apg", "ADAM_OPTIONS", "FLOOR", "APG_STEP"]
+__all__ = ["AdamCore", "APGCore", "run", "run_apg", "ADAM_OPTIONS", "FLOOR", "APG_STEP", "APG_MAX_BACKTRACKS",
+           "ADAM_MAX_BACKTRACKS"]
 
 #: Lower bound of the projection box, transmittance. F = G = 0 is a stationary point of the
 #: bilinear energy (∂E/∂F ∝ G, ∂E/∂G ∝ F), so a gradient method started or projected exactly
@@ -374,6 +382,13 @@ class APGCore(AdamCore):
         y   = Π(x_k + ((θ_k − 1)/θ_{k+1}) (x_k − x_{k−1})),   θ_{k+1} = (1 + √(1 + 4θ_k²))/2
         x_{k+1} = Π(y − τ ∇E(y) / D(y))
         if E(x_{k+1}) > E(x_k): θ_{k+1} = 1     (function-value restart)
+
+    A momentum-free step (``θ_k = 1``: the first, and the one after each restart, so ``y = x_k``)
+    that raises the energy is backtracked: τ halved and the step recomputed from the same ``y``,
+    ``∇E(y)``, ``D(y)`` until ``E(x_{k+1}) ≤ E(x_k)``, at most :data:`APG_MAX_BACKTRACKS` times
+    (Beck & Teboulle, SIAM J. Imaging Sci. 2(1), 2009, FISTA with backtracking; Beck & Teboulle,
+    IEEE TIP 18(11), 2009, monotone MFISTA); :attr:`backtracks` counts the halvings. Without a
+    halving the iteration is the one above, unchanged.
 
     with ``D_F,t = A_Fᵀ(W g² G_t(x_G) Σ_t' G_t'(x_G) / T²)`` (and symmetrically ``D_G``), the
     row sums of the block Hessian ``A_Fᵀ diag(W g² G_t G_t' / T²) A_F`` (the bilinear taps of a
