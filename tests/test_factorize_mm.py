@@ -317,3 +317,24 @@ def test_time_to_quality_bench_small():
         assert np.all(np.isfinite(row["psnr_history"])) and len(row["psnr_history"]) == 5
         k = row["iterations_to_target"]
         assert k is None or row["psnr_history"][k - 1] >= r["target_psnr_db"] - 1e-9
+
+
+@pytest.mark.slow
+def test_time_to_quality_bench_every_method_up_to_max_iterations():
+    from lfsim.bench.factorize import TTQ_METHODS, time_to_quality
+
+    r = time_to_quality(24, 16, iterations=4, budgets=(2, 4), verbose=False, configs=TTQ_METHODS, max_iterations=7)
+    assert set(r["runs"]) == {c[0] for c in TTQ_METHODS}
+    assert len(r["runs"]["exact/random"]["psnr_history"]) == 4
+    for name, row in r["runs"].items():
+        if name != "exact/random":
+            assert len(row["psnr_history"]) == 7
+        k = row["iterations_to_target"]
+        assert k is None or row["psnr_history"][k - 1] >= r["target_psnr_db"] - 1e-9
+
+
+def test_time_to_quality_bench_names_a_missing_figure_case():
+    from lfsim.bench.factorize import _ttq_problem
+
+    with pytest.raises(ValueError, match=r"no case of scene 'fairy' at 640x360"):
+        _ttq_problem(640, 360, "fairy")

@@ -14,7 +14,9 @@ Measured side by side in one process (DESIGN.md §6, issue 2):
 * time to quality (:func:`time_to_quality`): wall time and iterations of ``"exact"`` from the
   split start and of ``"mm-jacobi"`` (ω = 1 and the relaxed ω = 1.9, each from the random, split
   and rank-1 starts) to reach the PSNR that
-  ``"exact"`` reaches in 100 iterations from the random start, side by side;
+  ``"exact"`` reaches in 100 iterations from the random start, side by side; and the same for
+  every registered method on the rendered fairy of the time-to-quality figure at 480×270 and
+  960×540 (:func:`time_to_quality_rendered`, issue 12's ≤ 1/5 criterion);
 * how far the reproduced paper shader (``"paper-shader"``) is from ``"exact"`` in PSNR, energy
   and masks after the same iterations from the same init (:func:`lfsim.factorization.compare_methods`).
 
@@ -28,7 +30,7 @@ import time
 
 import numpy as np
 
-__all__ = ["run", "flops_per_iteration", "bytes_per_iteration", "time_to_quality"]
+__all__ = ["run", "flops_per_iteration", "bytes_per_iteration", "time_to_quality", "time_to_quality_rendered"]
 
 
 def _eyes(n: int) -> np.ndarray:
@@ -282,16 +284,57 @@ def _shader_vs_exact(quick: bool) -> dict:
     return {"width": W, "height": H, "rank": 4, "views": 2, "iterations": K, "beta": beta, **out}
 
 
+#: Configurations of :func:`time_to_quality` on the planes: ``(name, method, init, mm_relax)``.
+TTQ_PLANES = (("exact/random", "exact", "random", 1.0), ("exact/split", "exact", "split", 1.0)) + tuple(
+    (f"mm-jacobi(w={omega})/{init}", "mm-jacobi", init, omega)
+    for omega in (1.0, 1.9) for init in ("random", "split", "rank1"))
+#: ... and on the rendered scene (:func:`time_to_quality_rendered`): every registered method, as in
+#: the time-to-quality figure (``lfsim/evaluation/experiments/time_to_quality.toml``).
+TTQ_METHODS = (("exact/random", "exact", "random", 1.0), ("paper-shader/random", "paper-shader", "random", 1.0),
+               ("mm-jacobi(w=1.9)/split", "mm-jacobi", "split", 1.9), ("adam-ad/random", "adam-ad", "random", 1.0),
+               ("apg-ad/random", "apg-ad", "random", 1.0))
+
+
+def _ttq_problem(W: int, H: int, scene: str):
+    """``(display, eyes, views, label)`` of a time-to-quality problem: ``"planes"`` (analytic,
+    noise-free), or the rendered ``scene`` of the time-to-quality figure's case at this crop
+    (the same targets, from the render cache; rendered on first use)."""
+    from ..geometry import Display, eyes_from_head
+    from ..synthetic import planes_views
+
+    if scene == "planes":
+        d = Display.prototype().crop(W, H)
+        eyes = eyes_from_head([0.0, 0.0, 0.75])
+        return d, eyes, planes_views(eyes, d, seed=0), "three planes"
+    from ..evaluation.cases import case_display, case_eyes, targets_with_noise
+    from ..evaluation.config import EXPERIMENTS_DIR, load_experiment
+    from ..evaluation.families import time_to_quality as family
+
+    exp = load_experiment(EXPERIMENTS_DIR / "time_to_quality.toml")
+    for c in family.cases(exp):
+        if c["scene"].get("name") == scene and tuple(c["display"]["crop"]) == (W, H):
+            d = case_display(c)
+            eyes, _ = case_eyes(c)
+            views, noise = targets_with_noise(c["scene"], eyes, d)
+            return d, eyes, views, f"rendered {scene}, targets' noise {noise:.1f} dB"
+    raise ValueError(f"time_to_quality bench: the figure has no case of scene {scene!r} at {W}x{H}")
+
+
 def time_to_quality(W: int = 480, H: int = 270, *, T: int = 4, iterations: int = 100, budgets=(20, 100),
-                    backend=None, verbose: bool = True) -> dict:
+                    backend=None, verbose: bool = True, scene: str = "planes", configs=TTQ_PLANES,
+                    max_iterations: int | None = None) -> dict:
     """Iterations and wall time of each method/start to reach the PSNR ``"exact"`` reaches in
     ``iterations`` iterations (random start); PSNR at the iteration ``budgets``.
 
-    Problem: three textured planes (:func:`lfsim.synthetic.planes_views`, depths −3, 0, +2 cm),
-    ``W``×``H`` crop of the prototype, two eyes at 75 cm, rank ``T``, paper β = 0.5
-    (:func:`lfsim.beta_from_paper`). Every configuration runs once first for 2 iterations
-    (kernel compilation and the frozen recording excluded), then is timed; the wall time to
-    quality is the sum of the ``seconds`` of the iterations up to the first reaching the
+    Problem (:func:`_ttq_problem`): three textured planes (:func:`lfsim.synthetic.planes_views`,
+    depths −3, 0, +2 cm) or a rendered ``scene`` of the time-to-quality figure, ``W``×``H``
+    crop of the prototype, two eyes at 75 cm, rank ``T``, paper β = 0.5
+    (:func:`lfsim.beta_from_paper`); PSNR against the targets over the constrained rays (the
+    solver's history, R/β, linear). ``configs``: ``(name, method, init, mm_relax)``, the first
+    the baseline (``exact/random``). The baseline runs ``iterations``, the others up to
+    ``max_iterations`` (default the same). Every configuration runs once first for 2
+    iterations (kernel compilation and the frozen recording excluded), then is timed; the wall
+    time to quality is the sum of the ``seconds`` of the iterations up to the first reaching the
     target, plus, for the ``"split"`` and ``"rank1"`` starts, the time of computing the start
     (host numpy, and for ``"rank1"`` its 20 rank-1 iterations). All runs in one process,
     interleaved on one machine.
@@ -307,22 +350,18 @@ def time_to_quality(W: int = 480, H: int = 270, *, T: int = 4, iterations: int =
     """
     from ..factorization import CoreOptions, factorize
     from ..factorization._common import prepare
-    from ..geometry import Display, eyes_from_head
     from ..masks import beta_from_paper
-    from ..synthetic import planes_views
 
-    d = Display.prototype().crop(W, H)
-    eyes = eyes_from_head([0.0, 0.0, 0.75])
-    views = planes_views(eyes, d, seed=0)
+    d, eyes, views, what = _ttq_problem(W, H, scene)
     beta = beta_from_paper(0.5, T)
-    configs = [("exact/random", "exact", "random", 1.0), ("exact/split", "exact", "split", 1.0)]
-    for omega in (1.0, 1.9):
-        for init in ("random", "split", "rank1"):
-            configs.append((f"mm-jacobi(w={omega})/{init}", "mm-jacobi", init, omega))
+    max_iterations = iterations if max_iterations is None else int(max_iterations)
+
+    def opts(method, omega):
+        return CoreOptions(mm_relax=omega) if method in ("exact", "mm-jacobi") else None
+
     common = dict(rank=T, beta=beta, seed=0, backend=backend, history_psnr=True)
     for _, method, _, omega in configs:                          # compile / record once
-        factorize(views, eyes, d, iterations=2, method=method, init="rank1",
-                  options=CoreOptions(mm_relax=omega), **common)
+        factorize(views, eyes, d, iterations=2, method=method, init="rank1", options=opts(method, omega), **common)
     runs = {}
     for name, method, init, omega in configs:
         t0 = time.perf_counter()
@@ -336,19 +375,21 @@ def time_to_quality(W: int = 480, H: int = 270, *, T: int = 4, iterations: int =
             start = _rank1_start(views, eyes, d, rank=T, beta=beta, seed=0, clamp=True, backend=backend,
                                  weights=None, ray_gain=None, eps=1e-9, options=CoreOptions())
         init_s = time.perf_counter() - t0 if start is not None else 0.0
-        res = factorize(views, eyes, d, iterations=iterations, method=method, init=start,
-                        options=CoreOptions(mm_relax=omega), **common)
+        res = factorize(views, eyes, d, iterations=iterations if name == configs[0][0] else max_iterations,
+                        method=method, init=start, options=opts(method, omega), **common)
         runs[name] = {"method": method, "init": init, "mm_relax": omega, "init_seconds": init_s,
                       "psnr": [h["psnr_db"] for h in res.history], "seconds": [h["seconds"] for h in res.history]}
-    ex = runs["exact/random"]
+    ex = runs[configs[0][0]]
     target = ex["psnr"][-1]
     exact_s = float(np.sum(ex["seconds"]))
     ex_med = float(np.median(ex["seconds"][1:]))
     out = {"width": W, "height": H, "rank": T, "views": 2, "beta": beta, "iterations": iterations,
+           "max_iterations": max_iterations, "scene": scene, "problem": what,
            "target_psnr_db": target, "exact_seconds": exact_s, "runs": {}}
     if verbose:
-        print(f"time to quality ({W}x{H}, T={T}, 2 eyes at 75 cm, three planes, beta_paper=0.5): target = exact's "
-              f"PSNR after {iterations} it = {target:.2f} dB in {exact_s:.2f} s", flush=True)
+        print(f"time to quality ({W}x{H}, T={T}, 2 eyes at 75 cm, {what}, beta_paper=0.5): target = exact's "
+              f"PSNR after {iterations} it = {target:.2f} dB (against the targets) in {exact_s:.2f} s; "
+              f"others up to {max_iterations} it", flush=True)
         print(f"{'method/start':>26} " + " ".join(f"{'PSNR@' + str(b):>9}" for b in budgets)
               + f" {'it->target':>10} {'s->target':>9} {'init s':>7} {'speedup':>7} {'(median)':>8}", flush=True)
     for name, r in runs.items():
@@ -372,6 +413,29 @@ def time_to_quality(W: int = 480, H: int = 270, *, T: int = 4, iterations: int =
                   + f" {'-' if k is None else k:>10} {'-' if secs is None else f'{secs:.2f}':>9} "
                   f"{r['init_seconds']:>7.2f} {'-' if secs is None else f'{exact_s / secs:.1f}x':>7} "
                   f"{'-' if k is None else f'{sm:.1f}x':>8}", flush=True)
+    return out
+
+
+def time_to_quality_rendered(sizes=((480, 270), (960, 540)), *, scene: str = "fairy", T: int = 4,
+                             backend=None) -> list[dict]:
+    """Issue 12's ≤ 1/5 criterion side by side: :func:`time_to_quality` on the rendered ``scene``
+    (the time-to-quality figure's targets) at each size, every registered method
+    (:data:`TTQ_METHODS`) up to 200 iterations against ``exact``'s 100-iteration PSNR, and a
+    line per size naming the fastest method's share of ``exact``'s wall time (target: ≤ 0.2)."""
+    out = []
+    for W, H in sizes:
+        r = time_to_quality(W, H, T=T, budgets=(5, 20, 100), backend=backend, scene=scene, configs=TTQ_METHODS,
+                            max_iterations=200)
+        others = {k: v for k, v in r["runs"].items() if not k.startswith("exact/")}
+        reached = {k: v["seconds_to_target"] / r["exact_seconds"] for k, v in others.items()
+                   if v["seconds_to_target"] is not None}
+        best = min(reached, key=reached.get) if reached else None
+        r["criterion"] = {"best": best, "time_share": None if best is None else reached[best],
+                          "met": bool(best is not None and reached[best] <= 0.2)}
+        share = "no method reaches it" if best is None else f"{best} at {reached[best]:.2f}× exact's time"
+        print(f"  ≤ 1/5 criterion at {W}x{H} ({scene}, T = {T}): {share} -> "
+              f"{'met' if r['criterion']['met'] else 'not met'}", flush=True)
+        out.append(r)
     return out
 
 
@@ -414,7 +478,9 @@ def run(quick: bool = False) -> dict:
     live = _live_loop(quick)
     shader = _shader_vs_exact(quick)
     ttq = time_to_quality(240, 135, iterations=40, budgets=(20, 40)) if quick else time_to_quality()
-    return {"time_to_quality": ttq, "cases": rows, "realtime": ips, "live_loop": live, "machine_peaks": peaks,
+    rendered = [] if quick else time_to_quality_rendered()
+    return {"time_to_quality": ttq, "time_to_quality_rendered": rendered, "cases": rows, "realtime": ips,
+            "live_loop": live, "machine_peaks": peaks,
             "paper_shader_vs_exact": shader, "load_average": _loadavg(),
             "drjit_threads": int(dr.thread_count()),
             "notes": "core = lfsim.factorize 'exact' on Dr.Jit LLVM (float32); reference = scipy.sparse "
