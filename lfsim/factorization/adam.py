@@ -54,7 +54,7 @@ import numpy as np
 
 from ..backends import jit_backend as _backend
 from ._common import FactorizeResult, Problem
-from .exact import RayOperator, _masks
+from .exact import RayOperator, _masks, lagged_history
 from .options import DEFAULT_OPTIONS, CoreOptions, resolve_options
 
 __all__ = ["AdamCore", "APGCore", "run", "run_apg", "ADAM_OPTIONS", "FLOOR", "APG_STEP", "APG_MAX_BACKTRACKS",
@@ -322,25 +322,12 @@ class AdamCore(RayOperator):
         dr = self.dr
         if not (keep_state and getattr(self, "mF", None) is not None):
             self.init_state()
-        hist, e0, step_seconds = [], None, 0.0
-        t0 = time.perf_counter()
-        for it in range(iterations + 1):
-            E, sq = self.step() if it < iterations else self.final_energy()
-            E = float(E[0])                       # the one host read per iteration
-            sq = None if sq is None else float(sq[0])
-            dr.sync_thread()
-            t1 = time.perf_counter()
-            if it == 0:
-                e0 = E
-            else:
-                seconds = step_seconds + (t1 - t0 if it == iterations else 0.0)
-                entry = {"iteration": it, "energy": E, "psnr_db": self._psnr(sq), "seconds": seconds}
-                hist.append(entry)
-                if callback is not None:
-                    callback(entry)
-            step_seconds = t1 - t0
-            t0 = time.perf_counter()
-        return e0, hist
+
+        def host(E, sq):                          # the one host read per iteration
+            return float(E[0]), None if sq is None else float(sq[0])
+
+        return lagged_history(dr, iterations, lambda: host(*self.step()), lambda: host(*self.final_energy()),
+                              self._psnr, callback, time.perf_counter())
 
 
 def run(prob: Problem, *, backend=None, callback=None, history_psnr=True,

@@ -639,33 +639,47 @@ class ExactCore(RayOperator):
         else:
             step = self._step
         t0 = time.perf_counter()
-        Fs = self.sample_pass("F")
-        hist = []
-        e0 = None
-        step_seconds = 0.0                       # wall time of the step computing iteration `it`
-        for it in range(iterations + 1):
-            if it < iterations:
-                Fb, Gb, Fs_new, acc = step(self._consts(), self.Fb, self.Gb, Fs)
-                E, sq = self._acc_values(acc.numpy())         # energy of the state before step
-            else:
-                Gs, e, ep = self.ray_pass("G", Fs)          # energy of the final state
-                E, sq = self._energy(Gs, e, ep)
-            dr.sync_thread()
-            t1 = time.perf_counter()
-            if it == 0:
-                e0 = E
-            else:
-                # the step just run computed iteration it + 1; iteration it was the previous one
-                seconds = step_seconds + (t1 - t0 if it == iterations else 0.0)
-                entry = {"iteration": it, "energy": E, "psnr_db": self._psnr(sq), "seconds": seconds}
-                hist.append(entry)
-                if callback is not None:
-                    callback(entry)
-            if it < iterations:
-                step_seconds = t1 - t0
-                self.Fb, self.Gb, Fs = Fb, Gb, Fs_new
-            t0 = time.perf_counter()
-        return e0, hist
+        Fs = [self.sample_pass("F")]                 # the front samples of the current state
+
+        def one():
+            Fb, Gb, Fs_new, acc = step(self._consts(), self.Fb, self.Gb, Fs[0])
+            E, sq = self._acc_values(acc.numpy())       # energy of the state before the step
+            self.Fb, self.Gb, Fs[0] = Fb, Gb, Fs_new
+            return E, sq
+
+        def final():
+            Gs, e, ep = self.ray_pass("G", Fs[0])        # energy of the final state
+            return self._energy(Gs, e, ep)
+
+        return lagged_history(dr, iterations, one, final, self._psnr, callback, t0)
+
+
+def lagged_history(dr, iterations: int, step, final, psnr, callback, t0: float):
+    """The iteration loop of a core whose step also returns the energy of the state *before* it.
+
+    ``step()`` runs one iteration and returns ``(E, sq)`` (host floats: energy and the PSNR's
+    squared-error sum, or None) of its input state; ``final()`` the ``(E, sq)`` of the final
+    state (one extra pass); ``psnr(sq)`` the dB value. So the energy of iteration ``k`` is known
+    one step later. ``seconds`` of iteration ``k`` is the wall time of the step computing it
+    (iteration 1 also counts what ran since ``t0``, the last one the final pass), so the entries
+    sum to the wall time since ``t0``. Returns ``(e0, history)``; ``callback(entry)`` per entry.
+    """
+    hist, e0, step_seconds = [], None, 0.0
+    for it in range(iterations + 1):
+        E, sq = step() if it < iterations else final()
+        dr.sync_thread()
+        t1 = time.perf_counter()
+        if it == 0:
+            e0 = E
+        else:
+            seconds = step_seconds + (t1 - t0 if it == iterations else 0.0)
+            entry = {"iteration": it, "energy": E, "psnr_db": psnr(sq), "seconds": seconds}
+            hist.append(entry)
+            if callback is not None:
+                callback(entry)
+        step_seconds = t1 - t0
+        t0 = time.perf_counter()
+    return e0, hist
 
 
 class FrozenSteps:
