@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import lfsim
-from lfsim.driver import LiveLoop, Player, Recorder, VirtualClock
+from lfsim.driver import LiveLoop, NullBackend, Player, Recorder, VirtualClock
 from lfsim.driver.recording import load_recording
 from lfsim.evaluation.replay import replay
 from lfsim.factorization._common import random_init
@@ -45,29 +45,13 @@ def ideal(masks, eyes, display):
     return reconstruct_reference(masks.front, masks.rear, eyes, display)
 
 
-class _Backend:
-    """Engine-only backend (the GL path is tested in test_driver.py)."""
-
-    vsync = False
-
-    def __init__(self, size, bits=8):
-        self.panel_size, self.bit_depth = size, bits
-        self.slots = [None, None]
-
-    def upload(self, slot, dset):
-        self.slots[slot] = dset
-
-    def present(self, slot, t):
-        pass
-
-
 @pytest.fixture(scope="module")
 def disp():
     return Display.prototype().crop(48, 32)
 
 
 def _session(tmp, disp, tracker, source, clock, *, cone=None, iterations=4, record=True):
-    player = Player(_Backend((disp.width, disp.height)), fps=144.0, clock=clock)
+    player = Player(NullBackend((disp.width, disp.height)), fps=144.0, clock=clock)
     rec = None
     if record:
         rec = Recorder(tmp, {"display": disp.to_dict(), "source": source.describe(), "tracker": tracker.describe(),
@@ -178,7 +162,7 @@ def test_recording_format(tmp_path, disp):
     # a recording without mask files cannot be replayed, and says so
     clock2 = VirtualClock()
     trk2 = SimulatedTracker(HeadPath.static(), rate_hz=20.0, start_s=0.0, clock=clock2)
-    player2 = Player(_Backend((disp.width, disp.height)), clock=clock2)
+    player2 = Player(NullBackend((disp.width, disp.height)), clock=clock2)
     rec2 = Recorder(tmp_path / "nomasks", {"display": disp.to_dict(), "source": PlanesSource(disp).describe(),
                                            "tracker": trk2.describe(), "rank": 2}, masks_every=0)
     loop2 = LiveLoop(trk2, PlanesSource(disp), disp, player2, rank=2, iterations=1, initial_iterations=2,
@@ -232,7 +216,7 @@ def test_threaded_live_loop_with_udp_tracker(disp):
     """
     cal = TrackerCalibration.default()                   # tracker origin 75 cm out
     with OpentrackUDP(port=0, calibration=cal) as trk:
-        player = Player(_Backend((disp.width, disp.height)), fps=144.0)
+        player = Player(NullBackend((disp.width, disp.height)), fps=144.0)
         loop = LiveLoop(trk, PlanesSource(disp), disp, player, rank=2, beta=0.4, iterations=2, initial_iterations=5,
                         factorize=ref_factorize, cone=ViewConePolicy(enabled=False))
         stop = threading.Event()
@@ -283,7 +267,7 @@ import sys
 from types import SimpleNamespace
 import numpy as np
 import lfsim
-from lfsim.driver import LiveLoop, Player, VirtualClock
+from lfsim.driver import LiveLoop, NullBackend, Player, VirtualClock
 from lfsim.driver.interfaces import MaskSolver, TargetSource
 from lfsim.geometry import Display
 from lfsim.masks import Masks

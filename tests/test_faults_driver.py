@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from lfsim.cli import main
-from lfsim.driver import LiveLoop, Player, Recorder, SwapEvent, VirtualClock
+from lfsim.driver import LiveLoop, NullBackend, Player, Recorder, SwapEvent, VirtualClock
 from lfsim.driver.live import LiveUpdate
 from lfsim.driver.recording import load_recording
 from lfsim.evaluation.replay import replay
@@ -39,21 +39,6 @@ def _egl():
 
 
 needs_egl = pytest.mark.skipif(not _egl()[0], reason="no headless EGL OpenGL context")
-
-
-class _Backend:
-    """Engine-only backend: the loop's logic, not GL, is under test."""
-
-    vsync = False
-
-    def __init__(self, size, bits=8):
-        self.panel_size, self.bit_depth = size, bits
-
-    def upload(self, slot, dset):
-        pass
-
-    def present(self, slot, t):
-        pass
 
 
 def _flat_factorize(views, eyes, display, *, rank, beta, iterations, method="exact", init=None, seed=0, **kw):
@@ -157,7 +142,7 @@ def test_silent_tracker_is_an_error_after_the_timeout(disp):
             s.sendto(b"\x00" * 12, ("127.0.0.1", trk.port))             # two malformed datagrams only
             s.sendto(b"\x00" * 12, ("127.0.0.1", trk.port))
             assert trk.wait_for(2, timeout_s=60.0)
-        player = Player(_Backend((disp.width, disp.height)), clock=clock)
+        player = Player(NullBackend((disp.width, disp.height)), clock=clock)
         loop = LiveLoop(trk, PlanesSource(disp), disp, player, rank=2, factorize=_flat_factorize,
                         cone=ViewConePolicy(enabled=False), clock=clock)
         with pytest.raises(TimeoutError, match=rf"tracker opentrack UDP 127\.0\.0\.1:{trk.port} delivered no valid "
@@ -182,7 +167,7 @@ def test_cli_silent_tracker_fails_with_one_line_naming_tracker_and_timeout(capsy
 def test_datagram_with_eyes_too_near_the_display_is_dropped_and_the_session_goes_on(disp):
     with OpentrackUDP(port=0, calibration=TrackerCalibration(np.eye(3), (0.0, 0.0, 0.75))) as trk, \
             socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        player = Player(_Backend((disp.width, disp.height)))
+        player = Player(NullBackend((disp.width, disp.height)))
         loop = LiveLoop(trk, PlanesSource(disp), disp, player, rank=2, factorize=_flat_factorize,
                         cone=ViewConePolicy(enabled=False), predict=False)
         s.sendto(encode_packet(0, 0, 0, 0, 0, 0), ("127.0.0.1", trk.port))           # eyes at 75 cm
@@ -208,7 +193,7 @@ def test_prediction_toward_the_display_falls_back_to_the_measured_eyes(disp):
     clock = VirtualClock()
     path = HeadPath(np.array([0.0, 0.45, 2.0]), np.array([[0, 0, z, 0, 0, 0] for z in (0.5, 0.05, 0.05)]))
     trk = SimulatedTracker(path, rate_hz=60.0, latency_s=0.05, start_s=0.0, clock=clock)
-    player = Player(_Backend((disp.width, disp.height)), clock=clock)
+    player = Player(NullBackend((disp.width, disp.height)), clock=clock)
     loop = LiveLoop(trk, PlanesSource(disp), disp, player, rank=2, factorize=_flat_factorize,
                     cone=ViewConePolicy(enabled=False), predict=True)
     loop.run(0.7, threaded=False)
@@ -291,7 +276,7 @@ def test_live_loop_needs_an_injected_solver_and_a_target_source(disp):
     source without targets(eyes) or a solver that is not callable is a one-line TypeError."""
     clock = VirtualClock()
     trk = SimulatedTracker(HeadPath.static(), rate_hz=30.0, start_s=0.0, clock=clock)
-    player = Player(_Backend((disp.width, disp.height)), fps=144.0, clock=clock)
+    player = Player(NullBackend((disp.width, disp.height)), fps=144.0, clock=clock)
     with pytest.raises(TypeError, match="factorize"):
         LiveLoop(trk, PlanesSource(disp), disp, player, rank=2)
     with pytest.raises(TypeError, match=r"^the live loop needs a target source with a targets\(eyes\) method, "

@@ -9,24 +9,11 @@ import numpy as np
 import pytest
 
 import lfsim
-from lfsim.driver import LiveLoop, Player, VirtualClock
+from lfsim.driver import LiveLoop, NullBackend, Player, VirtualClock
 from lfsim.factorization.exact import FROZEN_STEPS
 from lfsim.geometry import Display
 from lfsim.live_sources import PersistentSolver, PlanesSource, factorize_masks
 from lfsim.tracking import HeadPath, SimulatedTracker, TrackerWarning, ViewConePolicy
-
-
-class _Backend:
-    vsync = False
-
-    def __init__(self, size, bits=8):
-        self.panel_size, self.bit_depth = size, bits
-
-    def upload(self, slot, dset):
-        pass
-
-    def present(self, slot, t):
-        pass
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +55,7 @@ def _loop(disp, solver, *, fk=None, position_m=(0.0, 0.0, 0.75)):
     clock = VirtualClock()
     trk = SimulatedTracker(HeadPath.static(position_m, duration_s=3.0), rate_hz=30.0, stale_after_s=0.05, start_s=0.0,
                            dropouts=[(0.2, 0.75), (0.9, 1.3)], clock=clock)
-    player = Player(_Backend((disp.width, disp.height)), fps=144.0, clock=clock)
+    player = Player(NullBackend((disp.width, disp.height)), fps=144.0, clock=clock)
     cone = ViewConePolicy(hold_speed_m_s=0.1, max_points=7)
     loop = LiveLoop(trk, PlanesSource(disp), disp, player, factorize=solver, rank=2, beta=0.15, iterations=2,
                     initial_iterations=4, cone=cone, stale_refresh_s=0.02,
@@ -296,7 +283,7 @@ def test_live_method_bad_input(disp):
     with pytest.raises(ValueError, match=r"unknown factorization method 'nope'; valid: 'exact'"):
         _loop(disp, PersistentSolver()).__class__(
             SimulatedTracker(HeadPath.static(duration_s=1.0)), PlanesSource(disp), disp,
-            Player(_Backend((disp.width, disp.height))), factorize=PersistentSolver(), method="nope")
+            Player(NullBackend((disp.width, disp.height))), factorize=PersistentSolver(), method="nope")
     with pytest.raises(ValueError, match="method 'paper-shader' has no persistent core"):
         Factorizer(disp, rank=2, n_views=2, method="paper-shader")
     with pytest.raises(ValueError, match="warm_floor"):

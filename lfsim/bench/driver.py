@@ -239,19 +239,6 @@ def _case(width: int, height: int, *, updates: int, iterations: int, jit: str, p
             "headless_frame_s": play_s, "headless_fps": 1.0 / play_s, **extra}
 
 
-class _NullBackend:
-    vsync = False
-
-    def __init__(self, size, bits):
-        self.panel_size, self.bit_depth = size, bits
-
-    def upload(self, slot, dset):
-        pass
-
-    def present(self, slot, t):
-        pass
-
-
 class _Compiles:
     """Dr.Jit kernels compiled (in-memory kernel-cache misses) between ``take()`` calls, from the
     kernel history (``drjit.JitFlag.KernelHistory``): a count, independent of timing."""
@@ -273,7 +260,7 @@ def _varying(width: int, height: int, *, path_name: str, iterations: int, jit: s
              duration_s: float, method: str = "exact", options=None, label: str | None = None) -> dict:
     """A session whose view count varies (stale cone widening); max update time, recordings and
     kernel compilations after start-up."""
-    from ..driver import VirtualClock
+    from ..driver import NullBackend, VirtualClock
     from ..factorization.exact import FROZEN_STEPS
     from ..geometry import Display
     from ..live_sources import PersistentSolver, PlanesSource, factorize_masks
@@ -288,7 +275,7 @@ def _varying(width: int, height: int, *, path_name: str, iterations: int, jit: s
     cone = ViewConePolicy(hold_speed_m_s=0.05, max_points=max_points)
     solver = factorize_masks if path_name == "old" else PersistentSolver()
     FROZEN_STEPS.clear()                        # both paths start without recordings
-    loop = _loop(disp, clock, _NullBackend((width, height), disp.bit_depth), trk, PlanesSource(disp), solver,
+    loop = _loop(disp, clock, NullBackend((width, height), disp.bit_depth), trk, PlanesSource(disp), solver,
                  iterations=iterations, jit=jit, cone=cone, stale_refresh_s=0.05, charge=False, method=method,
                  options=options)
     comp = _Compiles()

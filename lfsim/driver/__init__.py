@@ -18,12 +18,12 @@ from __future__ import annotations
 from .._lazy import lazy_getattr
 from .drive import DriveSet, drive_set, drive_to_masks, resolve_calibrations
 from .patterns import MODES, PATTERNS, alignment_pattern
-from .playback import DriverWarning, FrameStats, Player, SwapEvent, VirtualClock
+from .playback import DriverWarning, FrameStats, NullBackend, Player, SwapEvent, VirtualClock
 
 __all__ = [
     "DriveSet", "drive_set", "drive_to_masks", "resolve_calibrations",
     "PATTERNS", "MODES", "alignment_pattern",
-    "Player", "FrameStats", "SwapEvent", "VirtualClock", "DriverWarning",
+    "Player", "FrameStats", "SwapEvent", "VirtualClock", "DriverWarning", "NullBackend",
     "HeadlessBackend", "WindowBackend", "egl_available",
     "LiveLoop", "LiveUpdate", "TargetSource", "MaskSolver",
     "Recorder", "load_recording",

@@ -28,7 +28,7 @@ import numpy as np
 
 from .drive import DriveSet, drive_set
 
-__all__ = ["Player", "FrameStats", "SwapEvent", "VirtualClock", "DriverWarning"]
+__all__ = ["Player", "FrameStats", "SwapEvent", "VirtualClock", "DriverWarning", "NullBackend"]
 
 
 class DriverWarning(UserWarning):
@@ -110,6 +110,36 @@ class FrameStats:
                 "achieved_hz": float(1.0 / iv.mean()) if iv.size and iv.mean() > 0 else None,
                 "jitter_rms_s": float(np.sqrt(np.mean(dev ** 2))) if iv.size else None,
                 "jitter_max_s": float(np.abs(dev).max()) if iv.size else None}
+
+
+class NullBackend:
+    """A backend that shows nothing: the engine's logic and timing without a window system
+    (benchmarks of the compute path, tests of the loop).
+
+    Parameters
+    ----------
+    panel_size : (W, H) int
+        Output panel size in pixels.
+    bit_depth : int
+        Bits per channel the panels take.
+
+    Attributes
+    ----------
+    slots : list of two DriveSet or None
+        The set last uploaded into each of the two slots.
+    """
+
+    vsync = False
+
+    def __init__(self, panel_size, bit_depth: int = 8):
+        self.panel_size, self.bit_depth = tuple(panel_size), int(bit_depth)
+        self.slots = [None, None]
+
+    def upload(self, slot: int, dset) -> None:
+        self.slots[slot] = dset
+
+    def present(self, slot: int, t: int) -> None:
+        pass
 
 
 class Player:
