@@ -74,7 +74,8 @@ def test_cli_argument_errors(capsys, tmp_path):
     assert main(["drive", "--live", "planes", "--tracker", "sim:static", "--headless", "--method", "nope"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--method: unknown factorization method 'nope'; valid: 'exact'" in err[0]
-    assert main(["drive", "--live", "planes", "--tracker", "sim:static", "--headless", "--mm-relax", "1.9"]) == 2
+    assert main(["drive", "--live", "planes", "--tracker", "sim:static", "--headless", "--method", "exact",
+                 "--mm-relax", "1.9"]) == 2
     assert "--mm-relax: option mm_relax=1.9 does not apply to method 'exact'" in capsys.readouterr().err
     assert main(["drive", "--live", "planes", "--tracker", "sim:static", "--headless", "--method", "mm-jacobi",
                  "--mm-relax", "2.5"]) == 2
