@@ -330,7 +330,7 @@ def run(quick: bool) -> dict:
     disp = Display.prototype().crop(480, 270)
     grid, grid_build_s = _grid_source(disp, 0.02, DEFAULT_IPD_M, 0.002)
     grid_psnr = _grid_psnr(disp, grid, HeadPath.sweep(0.02, 2.0, 30.0, samples=601))
-    configs = CONFIGS[:1] + CONFIGS[2:3] if quick else CONFIGS
+    configs = [c for c in CONFIGS if c[0] in ("exact k=5", "mm-jacobi ω=1.9 k=3")] if quick else CONFIGS
     # old and the new exact k=5 alternate (two rounds unless quick): the shared machine's load drifts
     rounds = []
     for _ in range(1 if quick else 2):
