@@ -295,6 +295,7 @@ def test_rows_and_caption_render_scene_without_running():
     assert "peaks before" not in text                      # exact's clean PSNR rises to its 6th iteration
     results[0]["clean_psnr_db"] = [10.0, 35.0, 30.0]       # now it peaks at 3 and reaches 30 dB at 0.8 s
     text = ttq.caption(exp, ttq.rows(exp, results), results)
-    assert "reaches its 6-iteration value at 0.40× of its time" in text and "apg-ad (fairy" in text
+    assert "reaches its 6-iteration value at 0.40× (fairy, 48×24) of its time" in text and "apg-ad (fairy" in text
+    assert "Targets: rendered scene 'fairy' at 48×24 T = 4." in text
     fig = ttq.plot(exp, rows, results)
     assert len([a for a in fig.axes if a.get_visible()]) == 2

@@ -47,8 +47,9 @@ def brightness_note(results: list[dict]) -> str:
             f"lfsim β = β_paper/T = {span}.")
 
 
-def caption(exp: Experiment, extra: str = "", *, crops=None, methods=None) -> str:
-    """The standard caption: the file's ``caption``, display window, targets, β, method, ``extra``."""
+def caption(exp: Experiment, extra: str = "", *, crops=None, methods=None, targets: str | None = None) -> str:
+    """The standard caption: the file's ``caption``, display window, targets (``targets``: the
+    words for a sweep over several scenes; default ``[scene]``), β, method, ``extra``."""
     from ...plotting.style import NATIVE_PITCH_NOTE
 
     cfg = exp.config
@@ -58,7 +59,9 @@ def caption(exp: Experiment, extra: str = "", *, crops=None, methods=None) -> st
         parts.append(f"Display: {', '.join(f'{w}×{h}' for w, h in crops)} px, each a {NATIVE_PITCH_NOTE}.")
     elif "crop" in disp:
         parts.append(f"Display: {disp['crop'][0]}×{disp['crop'][1]} px {NATIVE_PITCH_NOTE}.")
-    if cfg.get("scene"):
+    if targets:
+        parts.append(f"Targets: {targets}.")
+    elif cfg.get("scene"):
         parts.append(f"Targets: {exp.scene.describe()}.")
     fact = cfg.get("factorize", {})
     if "beta_paper" in fact and "β_paper" not in extra:           # not twice (brightness_note)

@@ -446,16 +446,25 @@ def caption(exp: Experiment, rows: list[dict], results: list[dict]) -> str:
     crit_s = ""
     own = [r for r in rows if r.get("kind") == "summary" and r["rank"] == int(sw.main_rank) and r["run"] == sw.baseline
            and np.isfinite(r["ratio_to_baseline"]) and r["ratio_to_baseline"] < 0.999]
+    def where(r):
+        return f"{r['scene']}, {r['width']}×{r['height']}"
+
     if own:
         crit_s += (f" The clean PSNR of {sw.baseline} itself peaks before {sw.baseline_iterations} iterations (the masks "
-                   f"then fit the targets' noise): it first reaches its {sw.baseline_iterations}-iteration value at "
-                   f"{', '.join(format(r['ratio_to_baseline'], '.2f') + '×' for r in own)} of its time; the CSV columns "
-                   f"*_vs_targets give the same test on the PSNR against the targets (the solver's objective).")
+                   f"then fit the targets' noise): at T = {sw.main_rank} it first reaches its "
+                   f"{sw.baseline_iterations}-iteration value at "
+                   f"{', '.join(format(r['ratio_to_baseline'], '.2f') + '× (' + where(r) + ')' for r in own)} of its "
+                   f"time; the CSV columns *_vs_targets give the same test on the PSNR against the targets (the "
+                   f"solver's objective).")
     if best is not None:
-        crit_s += (f" Fastest to {sw.baseline}'s {sw.baseline_iterations}-iteration PSNR at T = {sw.main_rank}: "
-                  f"{best['run']} ({best['scene']}, {best['width']}×{best['height']}) in "
-                  f"{best['ratio_to_baseline']:.2f}× {sw.baseline}'s time (median-based "
-                  f"{best['ratio_to_baseline_median']:.2f}×; the issue asks ≤ 0.2×).")
+        crit_s += (f" Fastest to {sw.baseline}'s {sw.baseline_iterations}-iteration clean PSNR at T = {sw.main_rank}: "
+                  f"{best['run']} ({where(best)}) in {best['ratio_to_baseline']:.2f}× {sw.baseline}'s time "
+                  f"(median-based {best['ratio_to_baseline_median']:.2f}×; the issue asks ≤ 0.2×).")
+    vt = [r for r in crit if np.isfinite(r.get("ratio_to_baseline_vs_targets", np.nan))]
+    if vt:
+        b = min(vt, key=lambda r: r["ratio_to_baseline_vs_targets"])
+        crit_s += (f" Against the targets: {b['run']} ({where(b)}) in {b['ratio_to_baseline_vs_targets']:.2f}× "
+                   f"(median-based {b['ratio_to_baseline_median_vs_targets']:.2f}×).")
     extra = (f"Top: PSNR against wall time (log axis) at T = {sw.main_rank}, one curve per run (method/start), "
              f"points at the checkpoint iterations {list(_checkpoints(exp))} (and the start at the time it took "
              f"to compute it). Wall time: the sum of the timed run's per-iteration seconds on this machine's CPU "
@@ -473,7 +482,14 @@ def caption(exp: Experiment, rows: list[dict], results: list[dict]) -> str:
              f"iterations and at {list(sw.budgets_seconds)} s, and the time to {sw.baseline}'s "
              f"{sw.baseline_iterations}-iteration PSNR and its ratio.{crit_s} {score_note(exp, _score_view(results))} "
              f"{brightness_note(results)}")
-    return std_caption(exp, extra, crops=sorted({cr for _, cr, _, _ in _index(exp)}), methods=[run_label(r) for r in _runs(exp)])
+    from ..config import Scene
+    groups = sorted({(sl, cr, r) for sl, cr, r, _ in _index(exp)})
+    scenes = dict(_scenes(exp))
+    targets = "; ".join(f"{Scene.of(scenes[sl], where=_where(exp)).describe()} at "
+                        + ", ".join(f"{cr[0]}×{cr[1]} T = {r}" for s2, cr, r in groups if s2 == sl)
+                        for sl in dict.fromkeys(sl for sl, _, _ in groups))
+    return std_caption(exp, extra, crops=sorted({cr for _, cr, _ in groups}),
+                       methods=[run_label(r) for r in _runs(exp)], targets=targets)
 
 
 def extra(exp: Experiment, rows: list[dict], results: list[dict]) -> dict:
