@@ -221,14 +221,13 @@ def test_experiment_file_loads_full_and_quick():
     for quick in (False, True):
         exp = load_experiment(EXPERIMENTS_DIR / "time_to_quality.toml", quick=quick)
         cs = ttq.cases(exp)
-        # full: fairy 6 (crop, rank) pairs + glasses 4, × 5 runs; quick: 1 crop × 2 ranks × 2 runs
-        assert len(cs) == (10 * 5 if not quick else 1 * 1 * 2 * 2)
+        # full: 2 scenes × 2 crops × 3 ranks × 5 runs; quick: 1 crop × 2 ranks × 2 runs
+        assert len(cs) == (2 * 2 * 3 * 5 if not quick else 1 * 1 * 2 * 2)
         assert all(c["kind"] == "time_to_quality" for c in cs)
     full = ttq.cases(load_experiment(EXPERIMENTS_DIR / "time_to_quality.toml"))
     assert {(c["scene"]["name"], c["scene"]["noise_target_db"]) for c in full} == {("fairy", 38.0), ("glasses", 38.0)}
     assert {(c["scene"]["name"], *c["display"]["crop"], c["factorize"]["rank"]) for c in full} == {
-        ("fairy", w, h, t) for w, h in ((480, 270), (960, 540)) for t in (2, 4, 8)} | {
-        ("glasses", 480, 270, t) for t in (2, 4, 8)} | {("glasses", 960, 540, 4)}
+        (sc, w, h, t) for sc in ("fairy", "glasses") for w, h in ((480, 270), (960, 540)) for t in (2, 4, 8)}
 
 
 def test_pairs_outside_crops_times_ranks_are_refused():
