@@ -86,7 +86,8 @@ ADAM_REDUCE_MODE = {"llvm": "Expand", "cuda": "Auto"}
 
 
 def check_options(options: CoreOptions | None, method: str = "adam-ad") -> CoreOptions:
-    """``options`` resolved; ValueError naming the first option that does not apply to ``method``."""
+    """``options`` resolved; ValueError naming the first option that does not apply to ``method``
+    (``"adam-ad"``, or ``"apg-ad"``, which takes none of Adam's parameters either)."""
     options = resolve_options(options)
     for f in dataclasses.fields(CoreOptions):
         if f.name in ADAM_OPTIONS:
@@ -95,6 +96,11 @@ def check_options(options: CoreOptions | None, method: str = "adam-ad") -> CoreO
         if v != d:
             raise ValueError(f"option {f.name}={v!r} does not apply to method {method!r} (it tunes the exact "
                              f"core's kernels); leave it at its default {d!r} or use method='exact'")
+    if method == "apg-ad":
+        for name in ("adam_lr", "adam_beta1", "adam_beta2", "adam_eps"):
+            if getattr(options, name) != getattr(DEFAULT_OPTIONS, name):
+                raise ValueError(f"option {name}={getattr(options, name)!r} does not apply to method 'apg-ad' "
+                                 "(it is a parameter of 'adam-ad')")
     return options
 
 
@@ -424,7 +430,6 @@ class APGCore(AdamCore):
         proj = (lambda X: dr.maximum(X, FLOOR)) if hi is None else (lambda X: dr.clip(X, FLOOR, hi))
         th_next = (1.0 + math.sqrt(1.0 + 4.0 * self.theta * self.theta)) / 2.0
         mom = dr.opaque(m.Float, (self.theta - 1.0) / th_next)
-        tau = dr.opaque(m.Float, APG_STEP)
         x = (self.Fb, self.Gb)
         yF, yG = (dr.detach(proj(x[j] + mom * (x[j] - self.prev[j]))) for j in range(2))
         dr.eval(yF, yG)
@@ -434,24 +439,25 @@ class APGCore(AdamCore):
         dr.backward(dr.sum(self.ray_terms(yF, yG)) * 0.5 + self._diag_functional(dF_, dG_))
         dF, dG = dr.grad(dF_), dr.grad(dG_)
         pairs = ((dr.detach(yF), dr.grad(yF), dF), (dr.detach(yG), dr.grad(yG), dG))
-        new = [proj(Y - tau * gY / (D + 1e-20)) for Y, gY, D in pairs]
-        dr.eval(new)
-        E, sq = self._reduce(self.ray_terms(new[0], new[1]))
-        dr.eval(E, sq)
-        Ev = float(E[0])
+
+        def trial(step: float):
+            """The layers ``Π(y − step·∇E(y)/D(y))`` and their (evaluated) energy terms."""
+            tau = dr.opaque(m.Float, step)
+            new = [proj(Y - tau * gY / (D + 1e-20)) for Y, gY, D in pairs]
+            dr.eval(new)
+            E, sq = self._reduce(self.ray_terms(new[0], new[1]))
+            dr.eval(E, sq)
+            return new, E, sq, float(E[0])
+
+        step, n = APG_STEP, 0
+        new, E, sq, Ev = trial(step)
         if self.theta == 1.0 and self.E_last is not None:
             # a momentum-free step (the first, or the one after a restart: y = x_k) that raised
             # the energy: halve τ and step again from the same y, ∇E(y) and D(y) (backtracking,
             # Beck & Teboulle 2009), at most APG_MAX_BACKTRACKS times
-            step, n = APG_STEP, 0
             while Ev > self.E_last and n < APG_MAX_BACKTRACKS:
                 step, n = 0.5 * step, n + 1
-                tau = dr.opaque(m.Float, step)
-                new = [proj(Y - tau * gY / (D + 1e-20)) for Y, gY, D in pairs]
-                dr.eval(new)
-                E, sq = self._reduce(self.ray_terms(new[0], new[1]))
-                dr.eval(E, sq)
-                Ev = float(E[0])
+                new, E, sq, Ev = trial(step)
             self.backtracks += n
         if self.E_last is not None and Ev > self.E_last:
             th_next = 1.0                          # adaptive restart (O'Donoghue & Candès 2015)
@@ -488,8 +494,4 @@ def run_apg(prob: Problem, *, backend=None, callback=None, history_psnr=True,
             options: CoreOptions | None = None) -> FactorizeResult:
     """Factorize ``prob`` with accelerated projected gradient on Dr.Jit AD (:class:`APGCore`)."""
     options = check_options(options, "apg-ad")
-    for name in ("adam_lr", "adam_beta1", "adam_beta2", "adam_eps"):
-        if getattr(options, name) != getattr(DEFAULT_OPTIONS, name):
-            raise ValueError(f"option {name}={getattr(options, name)!r} does not apply to method 'apg-ad' "
-                             "(it is a parameter of 'adam-ad')")
     return _solve(APGCore(prob, backend, history_psnr=history_psnr, options=options), prob, "apg-ad", callback)

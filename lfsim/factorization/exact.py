@@ -1003,13 +1003,7 @@ def _method_options(method: str, options):
     from .options import check_method_options
     if method in ("adam-ad", "apg-ad"):
         from . import adam
-        opts = adam.check_options(options, method)
-        if method == "apg-ad":
-            for name in ("adam_lr", "adam_beta1", "adam_beta2", "adam_eps"):
-                if getattr(opts, name) != getattr(adam.DEFAULT_OPTIONS, name):
-                    raise ValueError(f"option {name}={getattr(opts, name)!r} does not apply to method 'apg-ad' "
-                                     "(it is a parameter of 'adam-ad')")
-        return opts
+        return adam.check_options(options, method)
     opts = resolve_options(options)
     check_method_options(opts, method)
     return opts
