@@ -77,7 +77,8 @@ EXPERIMENTS_DIR = Path(__file__).resolve().parent / "experiments"
 
 # ----------------------------------------------------------------------------- the schema
 # A key's spec is (type, constraint) with type one of: "int", "float", "str", "bool", "list[int]",
-# "list[float]", "list[str]", "list[table]", "int|str" (either), "list[list[int|str]]", "table" (free-form), or a nested dict (a sub-table).
+# "list[float]", "list[str]", "list[table]", "int|str" (either), "list[list[int|str]]", "table"
+# (free-form), or a nested dict (a sub-table).
 # Constraints: None, ("min", x) (>= x), ("gt", x) (> x), ("choices", (...)), ("len", n).
 def _spec(t, c=None):
     return (t, c)

@@ -446,6 +446,7 @@ def caption(exp: Experiment, rows: list[dict], results: list[dict]) -> str:
     crit_s = ""
     own = [r for r in rows if r.get("kind") == "summary" and r["rank"] == int(sw.main_rank) and r["run"] == sw.baseline
            and np.isfinite(r["ratio_to_baseline"]) and r["ratio_to_baseline"] < 0.999]
+
     def where(r):
         return f"{r['scene']}, {r['width']}×{r['height']}"
 
