@@ -186,16 +186,15 @@ def _stack_params(case: dict, calibration: str | None = None):
     """The :class:`lfsim.stack.StackParams` of a case's ``[stack]`` table (cell mounting, and
     ``calibration`` if given), or None for the prototype's defaults."""
     st = Stack.of(case.get("stack"), where="case [stack]")
-    if st.front_inversion == "below" and st.rear_inversion == "below" and calibration is None:
-        return None
-    from ..stack import StackParams
-    from ..stack.orientation import oriented_stack
-
     kw = {}
     if (st.front_inversion, st.rear_inversion) != ("below", "below"):
+        from ..stack.orientation import oriented_stack
         kw["stack"] = oriented_stack(front=st.front_inversion, rear=st.rear_inversion)
     if calibration is not None:
         kw["calibration"] = calibration
+    if not kw:
+        return None
+    from ..stack import StackParams
     return StackParams(**kw)
 
 
@@ -347,6 +346,7 @@ def sequence_case(case: dict) -> dict:
     rank = int(fact.rank)
     beta, beta_paper = fact.betas()
     model = Stack.of(case.get("stack"), where="case [stack]").model
+    params = _stack_params(case)
     scene = case.get("scene", {})
     viewer = Viewer.of(case.get("viewer"), where="case [viewer]")
     z = viewer.distance_cm
@@ -370,12 +370,12 @@ def sequence_case(case: dict) -> dict:
         secs.append(time.perf_counter() - t0)
         prev_masks, masks = masks, res.masks
         target_now = targets if lag == 0 else case_targets(scene, eyes_now, display)
-        perceived = perceive(masks, eyes_now, display, model, _stack_params(case))
+        perceived = perceive(masks, eyes_now, display, model, params)
         psnrs.append(_mean_db(score(perceived, target_now, eyes_now, display, beta)))
         clean.append(clean_scores(perceived, eyes_now, scene, display, beta, targets=target_now)["clean_psnr_db"])
         if prev_masks is not None:
             # what the viewer sees change at the mask swap, at the same eye position
-            before = perceive(prev_masks, eyes_now, display, model, _stack_params(case))
+            before = perceive(prev_masks, eyes_now, display, model, params)
             flicker.append(float(np.mean(np.abs(perceived - before)) / max(beta, 1e-12)))
     return {"psnr_frames_db": psnrs, "clean_psnr_frames_db": clean, "flicker": flicker, "frame_seconds": secs,
             "head_x_cm": xs.tolist(), "beta": beta, "beta_paper": beta_paper, "rank": rank,
@@ -397,10 +397,11 @@ def rung_cost_case(case: dict) -> dict:
     res = factorize(targets, eyes, display, rank=rank, beta=beta, iterations=int(fact.iterations),
                     method=fact.method, seed=int(fact.seed))
     rows = []
+    params = _stack_params(case)
     for model in case["models"]:
-        perceive(res.masks, ev, display, model, _stack_params(case))              # warm-up (tables, JIT)
+        perceive(res.masks, ev, display, model, params)              # warm-up (tables, JIT)
         t0 = time.perf_counter()
-        perceived = perceive(res.masks, ev, display, model, _stack_params(case))
+        perceived = perceive(res.masks, ev, display, model, params)
         dt = time.perf_counter() - t0
         ev_targets = _targets_at(ev, eyes, targets, case.get("scene", {}), display)
         clean = clean_scores(perceived, ev, case.get("scene", {}), display, beta, targets=ev_targets)
@@ -573,9 +574,10 @@ def cone_case(case: dict) -> dict:
     t0 = time.perf_counter()
     res, noise, beta, beta_paper, rank, model = _factorize_for(case, eyes, display)
     per_off, se = [], []
+    params = _stack_params(case)
     for o in offsets:
         ev = eyes2 + np.array([o / 100.0, 0.0, 0.0])[None, :]
-        c = clean_scores(perceive(res.masks, ev, display, model, _stack_params(case)), ev, case.get("scene", {}), display, beta)
+        c = clean_scores(perceive(res.masks, ev, display, model, params), ev, case.get("scene", {}), display, beta)
         per_off.append(c["clean_psnr_views_db"])
         se.append(c["clean_psnr_se_db"])
     return {"offsets_cm": offsets, "psnr_offsets_db": [_mean_db(v) for v in per_off], "psnr_views_db": per_off,
@@ -604,7 +606,8 @@ def viewers_case(case: dict) -> dict:
     eyes = np.concatenate([viewer_eyes(replace(viewer, head_cm=tuple(h))) for h in heads])
     t0 = time.perf_counter()
     res, noise, beta, beta_paper, rank, model = _factorize_for(case, eyes, display)
-    c = clean_scores(perceive(res.masks, eyes, display, model, _stack_params(case)), eyes, case.get("scene", {}), display, beta)
+    c = clean_scores(perceive(res.masks, eyes, display, model, _stack_params(case)), eyes, case.get("scene", {}),
+                     display, beta)
     per_view = c["clean_psnr_views_db"]
     per_viewer = [_mean_db(per_view[2 * i:2 * i + 2]) for i in range(n)]
     return {"psnr_db": _mean_db(per_view), "psnr_views_db": per_view, "psnr_viewers_db": per_viewer,
@@ -696,11 +699,12 @@ def time_to_quality_case(case: dict) -> dict:
     hist = _history(res)
     sec = np.asarray(hist["seconds"], float)
     cum = t_start + np.concatenate([[0.0], np.cumsum(sec)])          # (iters + 1,) s after iteration k
+    params = _stack_params(case)
 
     def scored(front, rear):
         m = Masks(front=np.asarray(front, np.float32), rear=np.asarray(rear, np.float32), display=display,
                   eyes=eyes, beta=beta, method=fact.method)
-        P = perceive(m, ev, display, model, _stack_params(case))
+        P = perceive(m, ev, display, model, params)
         finite = bool(np.all(np.isfinite(P)))
         tgt = _mean_db(score(P, ev_targets, ev, display, beta)) if finite else float("nan")
         return clean_scores(P, ev, scene, display, beta, targets=ev_targets), tgt
